@@ -1,0 +1,81 @@
+"""Passivity observer / passivity controller, eqs. (22)-(25) (Hannaford & Ryu's PO/PC).
+
+One :class:`PassivityPort` watches one power port (effort, flow) of the UAV
+controller: the body-z port (f_th, v_f,z) or the rotational port (tau_uav, w_f).
+
+    E_obs(k) = E_obs(k-1) - effort(k)^T flow(k) dT                 (22)-(23)
+    D^pc(k)  = -(E_obs + E(0)) / (dT flow^T flow)  if E_obs < -E(0), else 0   (24)-(25)
+
+The PC's own dissipation D^pc |flow|^2 dT is added back to E_obs, so after an
+active step the observer sits exactly at -E(0) (unless D^pc hit its bound).
+
+Set-point changes (PO_SP_CREDIT): a step of the UAV position set-point changes
+the energy stored in the controller's virtual spring (f = -D_z D_r,p e_z is a
+spring of stiffness D_z D_r,p), energy that comes from whoever moved the
+set-point, not from a non-passive controller. :meth:`PassivityPort.credit`
+adds that change to the budget, so the bound becomes -(E(0) + sum of the
+spring-energy jumps), which is exact for the spring part. This is the same
+accounting the paper uses for the compliance port, whose "initially stored
+energy" (12.125 J) is the spring energy at the set-point step.
+
+Which effort is observed is the PO_OBS_GRAV choice (README, "Reading the paper"):
+the caller passes the effort with or without the gravity compensation g_t,z / g_r;
+the damping is always applied to the command actually sent.
+
+D^pc is bounded by ``damping_max``: the explicit one-step dissipation is stable
+only while D^pc dT / inertia < 2, and a flow close to zero would ask for an
+unbounded gain to remove an energy deficit that is itself close to zero.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+_FLOW_EPS = 1e-12
+
+
+@dataclass(frozen=True)
+class PortOutput:
+    """Result of one PO/PC step."""
+
+    damping: float  # D^pc for this step (N*s/m or N*m*s/rad)
+    observed_energy: float  # E_obs after this step (J)
+    active: bool  # the PC applied damping in this step
+
+
+class PassivityPort:
+    """Observer state and controller law of one port."""
+
+    def __init__(self, initial_energy: float, dt: float, enabled: bool, damping_max: float) -> None:
+        self.initial_energy = float(initial_energy)
+        self.dt = float(dt)
+        self.enabled = bool(enabled)
+        self.damping_max = float(damping_max)
+        self.observed_energy = 0.0
+        self.budget_credit = 0.0
+
+    @property
+    def threshold(self) -> float:
+        """Current budget E(0) + credits (J); the PC keeps E_obs >= -threshold."""
+        return max(self.initial_energy + self.budget_credit, 0.0)
+
+    def credit(self, energy: float) -> None:
+        """Add ``energy`` (J, may be negative) stored into the port by a set-point change."""
+        self.budget_credit += float(energy)
+
+    def update(self, effort: float | Array, flow: float | Array) -> PortOutput:
+        """Observe one step of power ``-effort . flow`` and return the PC damping to apply to ``flow``."""
+        flow_sq = float(np.dot(flow, flow))
+        energy = self.observed_energy - float(np.dot(effort, flow)) * self.dt
+        damping = 0.0
+        threshold = self.threshold
+        if self.enabled and energy < -threshold and flow_sq > _FLOW_EPS:
+            damping = min(-(energy + threshold) / (self.dt * flow_sq), self.damping_max)
+            energy += damping * flow_sq * self.dt
+        self.observed_energy = energy
+        return PortOutput(damping=damping, observed_energy=energy, active=damping > 0.0)

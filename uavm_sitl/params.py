@@ -1,0 +1,236 @@
+"""The one parameter registry (in the spirit of PX4's ``*_params.yaml``).
+
+Every tunable number of the vehicle lives here with its type, default, bounds,
+unit and a one-line description. The CLI's ``--set KEY=VALUE``, parameter
+files and (later) the MAVLink parameter protocol all go through
+:meth:`ParamSet.set`, so bounds are checked in exactly one place.
+
+Names are MAVLink-legal: upper case, at most 16 characters.
+
+Paper references are to Kim et al., "Passive Compliance Control of Aerial
+Manipulators" (equation numbers as in the paper's LaTeX source).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import yaml
+
+from uavm_sitl.errors import ParameterError
+
+ParamType = Literal["float", "int"]
+
+_NAME_RE = re.compile(r"^[A-Z][A-Z0-9_]{0,15}$")
+
+
+@dataclass(frozen=True)
+class Param:
+    """One parameter: name, type, default, closed bounds [min, max], SI unit and description."""
+
+    name: str
+    type: ParamType
+    default: float
+    min: float
+    max: float
+    unit: str
+    doc: str
+
+    def __post_init__(self) -> None:
+        if not _NAME_RE.match(self.name):
+            raise ValueError(f"parameter name {self.name!r} is not MAVLink-legal")
+        if not self.min <= self.default <= self.max:
+            raise ValueError(f"default of {self.name} is outside its bounds")
+
+    def coerce(self, value: object) -> float | int:
+        """Return ``value`` as this parameter's type, or raise :class:`ParameterError`.
+
+        Accepts numbers and numeric strings; refuses booleans-as-strings, NaN,
+        Inf, non-integral values for integer parameters and values outside
+        ``[min, max]``.
+        """
+        if isinstance(value, str):
+            text = value.strip()
+            try:
+                number = float(text)
+            except ValueError:
+                raise ParameterError(f"{self.name}: {value!r} is not a number") from None
+        elif isinstance(value, bool):
+            number = float(value)
+        elif isinstance(value, (int, float)):
+            number = float(value)
+        else:
+            raise ParameterError(f"{self.name}: {value!r} is not a number")
+        if not math.isfinite(number):
+            raise ParameterError(f"{self.name}: {value!r} is not finite")
+        if self.type == "int":
+            if number != int(number):
+                raise ParameterError(f"{self.name}: {value!r} is not an integer")
+            number = int(number)
+        if not self.min <= number <= self.max:
+            raise ParameterError(
+                f"{self.name}: {number} is outside [{_fmt(self.min)}, {_fmt(self.max)}] {self.unit}".rstrip()
+            )
+        return number
+
+
+def _fmt(x: float) -> str:
+    return f"{x:g}"
+
+
+def _f(name: str, default: float, lo: float, hi: float, unit: str, doc: str) -> Param:
+    return Param(name, "float", default, lo, hi, unit, doc)
+
+
+def _i(name: str, default: int, lo: int, hi: int, doc: str) -> Param:
+    return Param(name, "int", default, lo, hi, "", doc)
+
+
+_REGISTRY: tuple[Param, ...] = (
+    # --- simulation -------------------------------------------------------------
+    _f("SIM_DT", 0.001, 1e-4, 0.01, "s", "Control and integration step dT"),
+    _i("SIM_SEED", 0, 0, 2**31 - 1, "Seed of the simulation's random number generator"),
+    _f("SIM_DRAG_XY", 5.0, 0.0, 1000.0, "N*s/m", "Linear aerodynamic drag of the fuselage, body x and y (Assumption 3)"),
+    _f("SIM_DRAG_Z", 10.0, 0.0, 1000.0, "N*s/m", "Linear aerodynamic drag of the fuselage, body z (Assumption 3)"),
+    _f("SIM_DRAG_ROT", 0.5, 0.0, 100.0, "N*m*s/rad", "Rotational aerodynamic damping of the fuselage (Assumption 3)"),
+    _f("SIM_ROTOR_J_SH", 0.25, 0.0, 10.0, "kg*m^2", "Motor rotor inertia of joints a1-a4 reflected through the gear (N^2 J_rotor)"),
+    _f("SIM_ROTOR_J_WR", 0.1, 0.0, 10.0, "kg*m^2", "Motor rotor inertia of joints a5-a6 reflected through the gear (N^2 J_rotor)"),
+    _f("SIM_JOINT_DAMP", 2.0, 0.0, 100.0, "N*m*s/rad", "Viscous friction of each arm joint"),
+    _f("SIM_GRAVITY", 9.81, 0.0, 20.0, "m/s^2", "Magnitude of gravity, along -z of the world frame {g}"),
+    # --- UAV controller, eqs. (15)-(21) --------------------------------------------
+    _f("UAV_DZ", 200.0, 0.0, 1e4, "N*s/m", "D_z: damping on the body-z velocity error, eq. (15)"),
+    _f("UAV_DW_X", 60.0, 0.0, 1e4, "N*m*s/rad", "D_w (x): angular velocity tracking gain, eq. (16)"),
+    _f("UAV_DW_Y", 60.0, 0.0, 1e4, "N*m*s/rad", "D_w (y): angular velocity tracking gain, eq. (16)"),
+    _f("UAV_DW_Z", 60.0, 0.0, 1e4, "N*m*s/rad", "D_w (z): angular velocity tracking gain, eq. (16)"),
+    _f("UAV_D_X", 0.2, 0.0, 100.0, "1/(kg*m^2)", "D (x): reference angular acceleration gain, eq. (17)"),
+    _f("UAV_D_Y", 0.2, 0.0, 100.0, "1/(kg*m^2)", "D (y): reference angular acceleration gain, eq. (17)"),
+    _f("UAV_D_Z", 0.2, 0.0, 100.0, "1/(kg*m^2)", "D (z): reference angular acceleration gain, eq. (17)"),
+    _f("UAV_DPHI_RP", 2.0, 0.0, 100.0, "1/s", "D_phi (roll, pitch): attitude error gain, eq. (18)"),
+    _f("UAV_DPHI_YAW", 2.0, 0.0, 100.0, "1/s", "D_phi (yaw): attitude error gain, eq. (18)"),
+    _f("UAV_DRP_XY", 0.4, 0.0, 100.0, "1/s", "D_r,p (x, y): position error gain, eq. (19)"),
+    _f("UAV_DRP_Z", 0.5, 0.0, 100.0, "1/s", "D_r,p (z): position error gain, eq. (19)"),
+    _f("UAV_DRI_XY", 0.05, 0.0, 100.0, "1/s^2", "D_r,i (x, y): integral position gain, eq. (19)"),
+    _f("UAV_DRI_Z", 0.06, 0.0, 100.0, "1/s^2", "D_r,i (z): integral position gain, eq. (19)"),
+    _f("UAV_INT_MAX", 5.0, 0.0, 1e3, "m*s", "Anti-windup bound on each component of the position-error integral of eq. (19)"),
+    _i("UAV_DQ_SIGN", -1, -1, 1, "Sign of the d/dt(Q D_phi phi) term of eq. (17); -1 is consistent with eq. (18), +1 is the paper's literal text"),
+    # --- passivity observer / controller, eqs. (22)-(25) ----------------------------
+    _i("PO_OBS_GRAV", 0, 0, 1, "Observed ports: 0 leaves the gravity compensation g_t,z / g_r out of eqs. (22)-(23), 1 counts it (literal reading)"),
+    _f("PO_EZ0", 50.0, 0.0, 1e6, "J", "E_z(0): energy initially stored in the z port, eq. (24)"),
+    _f("PO_EW0", 5.0, 0.0, 1e6, "J", "E_w(0): energy initially stored in the omega port, eq. (25)"),
+    _i("PO_SP_CREDIT", 1, 0, 1, "Raise the z-port budget by the energy a UAV position set-point change stores in the virtual spring D_z D_r,p of eqs. (15), (19)"),
+    _f("PO_DT", 0.0, 0.0, 0.01, "s", "dT of eqs. (24)-(25); 0 uses SIM_DT"),
+    _i("PC_Z_EN", 1, 0, 1, "Enable the passivity controller D_z^pc, eq. (24)"),
+    _i("PC_W_EN", 1, 0, 1, "Enable the passivity controller D_w^pc, eq. (25)"),
+    _f("PC_Z_DMAX", 2e4, 0.0, 1e5, "N*s/m", "Upper bound of D_z^pc (keeps the one-step dissipation numerically stable)"),
+    _f("PC_W_DMAX", 100.0, 0.0, 1e4, "N*m*s/rad", "Upper bound of D_w^pc (keeps the one-step dissipation numerically stable)"),
+    # --- end-effector compliance controller, eq. (26) --------------------------------
+    _f("EE_KP_T", 100.0, 0.0, 1e4, "N/m", "K_p, translation, eq. (26)"),
+    _f("EE_KP_R", 100.0, 0.0, 1e4, "N*m/rad", "K_p, rotation, eq. (26)"),
+    _f("EE_KD_T", 10.0, 0.0, 1e3, "N*s/m", "K_d, translation, eq. (26)"),
+    _f("EE_KD_R", 10.0, 0.0, 1e3, "N*m*s/rad", "K_d, rotation, eq. (26)"),
+    _i("EE_GRAV_COMP", 1, 0, 1, "Add the manipulator gravity compensation g_m to tau_m, eq. (26)"),
+    # --- environments ----------------------------------------------------------------
+    _f("ENV_WALL_X", 0.4, -100.0, 100.0, "m", "Position of the wall plane along global x (Task 1)"),
+    _f("ENV_WALL_K", 1000.0, 0.0, 1e6, "N/m", "Wall stiffness (unilateral spring, Task 1)"),
+    _f("ENV_WALL_D", 0.0, 0.0, 1e4, "N*s/m", "Wall damping while penetrated"),
+    _f("ENV_SPRING_K", 1000.0, 0.0, 1e6, "N/m", "Stiffness of each of the x, y, z springs holding the end-effector (Task 2)"),
+    _f("ENV_SPRING_D", 0.0, 0.0, 1e4, "N*s/m", "Damping of each of the Task 2 springs"),
+)
+
+PARAMETERS: Mapping[str, Param] = {p.name: p for p in _REGISTRY}
+
+
+class ParamSet(Mapping[str, float]):
+    """Current values of every registered parameter, validated on every change.
+
+    Reading is by name (``params["UAV_DZ"]``); writing only through :meth:`set`
+    or :meth:`update`, which validate first and leave every value unchanged
+    when any of them is invalid.
+    """
+
+    def __init__(self, overrides: Mapping[str, object] | None = None) -> None:
+        self._values: dict[str, float] = {p.name: p.default for p in _REGISTRY}
+        if overrides:
+            self.update(overrides)
+
+    def __getitem__(self, name: str) -> float:
+        return self._values[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._values)
+
+    def __len__(self) -> int:
+        return len(self._values)
+
+    @staticmethod
+    def spec(name: str) -> Param:
+        """The registry entry of ``name``, or :class:`ParameterError` naming the closest match."""
+        try:
+            return PARAMETERS[name]
+        except KeyError:
+            raise ParameterError(f"unknown parameter {name!r}{_suggest(name)}") from None
+
+    def set(self, name: str, value: object) -> float:
+        """Validate and store one value; returns the stored (coerced) value."""
+        coerced = self.spec(name).coerce(value)
+        self._values[name] = coerced
+        return coerced
+
+    def update(self, values: Mapping[str, object]) -> None:
+        """Validate all of ``values`` first, then store them all (all or nothing)."""
+        coerced = {name: self.spec(name).coerce(v) for name, v in values.items()}
+        self._values.update(coerced)
+
+    def copy(self) -> ParamSet:
+        clone = ParamSet()
+        clone._values = dict(self._values)
+        return clone
+
+    def changed(self) -> dict[str, float]:
+        """The values that differ from their defaults."""
+        return {k: v for k, v in self._values.items() if v != PARAMETERS[k].default}
+
+    def control_dt(self) -> float:
+        """dT used by the PC formulas: PO_DT, or SIM_DT when PO_DT is 0."""
+        return self["PO_DT"] or self["SIM_DT"]
+
+    # --- files -------------------------------------------------------------------
+    def save(self, path: Path) -> None:
+        """Write every value to a YAML mapping ``NAME: value``."""
+        path.write_text(yaml.safe_dump(dict(self._values), sort_keys=True))
+
+    def load(self, path: Path) -> None:
+        """Load a YAML mapping ``NAME: value``; all or nothing, errors name the file."""
+        try:
+            data = yaml.safe_load(path.read_text())
+        except (OSError, yaml.YAMLError) as exc:
+            raise ParameterError(f"{path}: {exc}") from None
+        if not isinstance(data, dict):
+            raise ParameterError(f"{path}: expected a mapping of NAME: value")
+        try:
+            self.update({str(k): v for k, v in data.items()})
+        except ParameterError as exc:
+            raise ParameterError(f"{path}: {exc}") from None
+
+
+def parse_assignments(items: list[str]) -> dict[str, str]:
+    """Parse ``KEY=VALUE`` strings (from ``--set``) into a dict; validation happens in ParamSet."""
+    out: dict[str, str] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise ParameterError(f"--set expects KEY=VALUE, got {item!r}")
+        out[key.strip().upper()] = value
+    return out
+
+
+def _suggest(name: str) -> str:
+    import difflib
+
+    close = difflib.get_close_matches(name.upper(), PARAMETERS, n=1)
+    return f" (did you mean {close[0]}?)" if close else ""
