@@ -114,9 +114,10 @@ _REGISTRY: tuple[Param, ...] = (
     _f("UAV_DPHI_YAW", 2.0, 0.0, 100.0, "1/s", "D_phi (yaw): attitude error gain, eq. (18)"),
     _f("UAV_DRP_XY", 0.4, 0.0, 100.0, "1/s", "D_r,p (x, y): position error gain, eq. (19)"),
     _f("UAV_DRP_Z", 0.5, 0.0, 100.0, "1/s", "D_r,p (z): position error gain, eq. (19)"),
-    _f("UAV_DRI_XY", 0.05, 0.0, 100.0, "1/s^2", "D_r,i (x, y): integral position gain, eq. (19)"),
+    _f("UAV_DRI_XY", 0.1, 0.0, 100.0, "1/s^2", "D_r,i (x, y): integral position gain, eq. (19)"),
     _f("UAV_DRI_Z", 0.06, 0.0, 100.0, "1/s^2", "D_r,i (z): integral position gain, eq. (19)"),
-    _f("UAV_INT_MAX", 5.0, 0.0, 1e3, "m*s", "Anti-windup bound on each component of the position-error integral of eq. (19)"),
+    _f("UAV_INT_MAX", 20.0, 0.0, 1e3, "m*s", "Anti-windup bound on each component of the position-error integral of eq. (19)"),
+    _f("UAV_INT_RADIUS", 1.0, 0.0, 1e3, "m", "The integral of eq. (19) accumulates only while the UAV is this close to its set-point (anti-windup)"),
     _i("UAV_DQ_SIGN", -1, -1, 1, "Sign of the d/dt(Q D_phi phi) term of eq. (17); -1 is consistent with eq. (18), +1 is the paper's literal text"),
     # --- passivity observer / controller, eqs. (22)-(25) ----------------------------
     _i("PO_OBS_GRAV", 0, 0, 1, "Observed ports: 0 leaves the gravity compensation g_t,z / g_r out of eqs. (22)-(23), 1 counts it (literal reading)"),

@@ -18,8 +18,9 @@ Choices the paper leaves open (README, "Reading the paper"):
 - The d/dt term is evaluated analytically, d/dt(Q) D_phi phi~ + Q D_phi Q^-1 w_f,
   so a set-point change causes no impulse.
 - w_f^ref(0) = w_f(0): the first torque is the gravity compensation alone (bumpless start).
-- The integral of eq. (19) is bounded by UAV_INT_MAX per axis (anti-windup), because a
-  large set-point step would otherwise wind it up during the transient.
+- The integral of eq. (19) accumulates only within UAV_INT_RADIUS of the set-point and
+  is bounded by UAV_INT_MAX per axis (anti-windup): a 10 m set-point step would
+  otherwise wind it up during the transit and overshoot.
 
 Inputs are the measured state (perfect sensing) and the only model data the paper
 allows: total mass, CoM and the gravity vector. Frames: {g} ENU, {f} FLU.
@@ -49,6 +50,7 @@ class UavGains:
     D_rp: Array  # 1/s
     D_ri: Array  # 1/s^2
     integral_max: float  # m*s
+    integral_radius: float  # m
     dq_sign: float  # s of eq. (17)
 
     @classmethod
@@ -61,6 +63,7 @@ class UavGains:
             D_rp=np.array((p["UAV_DRP_XY"], p["UAV_DRP_XY"], p["UAV_DRP_Z"])),
             D_ri=np.array((p["UAV_DRI_XY"], p["UAV_DRI_XY"], p["UAV_DRI_Z"])),
             integral_max=p["UAV_INT_MAX"],
+            integral_radius=p["UAV_INT_RADIUS"],
             dq_sign=float(p["UAV_DQ_SIGN"]) or -1.0,
         )
 
@@ -143,7 +146,8 @@ class UavController:
         w_ref_dot = -g.D * (g.D_w * w_tilde - M_tr.T @ v_tilde) + g.dq_sign * d_Q_dphi
 
         self.w_ref = w_ref + w_ref_dot * dt
-        self.position_integral = np.clip(
-            self.position_integral + position_error * dt, -g.integral_max, g.integral_max
-        )
+        if position_error @ position_error <= g.integral_radius * g.integral_radius:
+            self.position_integral = np.clip(
+                self.position_integral + position_error * dt, -g.integral_max, g.integral_max
+            )
         return UavCommand(f_th=f_th, tau_uav=tau_uav, v_tilde=v_tilde, w_tilde=w_tilde, w_ref=w_ref)

@@ -1,0 +1,26 @@
+# Quick start (README): `make demo` sets up and runs the main job, `make test` sets up and runs the tests.
+PYTHON ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+
+.PHONY: setup demo test bench clean
+
+$(BIN)/uavm-sitl: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e '.[test]'
+	touch $@
+
+setup: $(BIN)/uavm-sitl
+
+demo: setup
+	$(BIN)/uavm-sitl scenario wall --out runs/wall
+
+test: setup
+	$(BIN)/python -m pytest -q
+
+bench: setup
+	$(BIN)/uavm-sitl bench
+
+clean:
+	rm -rf $(VENV) runs .pytest_cache

@@ -1,0 +1,18 @@
+"""Shared fixtures: the model is loaded once per session (it is read-only)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from firmware_sim.model import X_E_INITIAL, UavmModel, load_model, solve_arm_ik
+
+
+@pytest.fixture(scope="session")
+def uavm() -> UavmModel:
+    return load_model()
+
+
+@pytest.fixture(scope="session")
+def q_m0(uavm: UavmModel) -> np.ndarray:
+    return solve_arm_ik(uavm, X_E_INITIAL)

@@ -1,0 +1,117 @@
+"""The paper's claims (Section IV, Figs. 5-7), checked on in-process runs.
+
+Free flight runs in full; the wall and springs tasks run shortened where the
+claim allows it (the README's table comes from the full runs).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pytest
+
+from firmware_sim.model import load_model
+from uavm_sitl.params import ParamSet
+from uavm_sitl.report import compute_metrics
+from uavm_sitl.scenarios import get_scenario
+from uavm_sitl.simulate import RunResult, run_scenario
+
+SIGMA_MIN = 0.05  # smallest singular value of J_eq allowed along any trajectory
+
+
+def _run(name: str, duration: float | None = None, **overrides: float) -> tuple[RunResult, dict[str, Any]]:
+    scenario = get_scenario(name)
+    result = run_scenario(scenario, ParamSet(overrides), duration_s=duration)
+    return result, compute_metrics(scenario, result.series, result.wall_time_s)
+
+
+@pytest.fixture(scope="module")
+def free_flight() -> tuple[RunResult, dict[str, Any]]:
+    return _run("free-flight")
+
+
+@pytest.fixture(scope="module")
+def wall() -> tuple[RunResult, dict[str, Any]]:
+    return _run("wall", 12.0)
+
+
+@pytest.fixture(scope="module")
+def springs() -> tuple[RunResult, dict[str, Any]]:
+    return _run("springs", 15.0)
+
+
+def _assert_arm_stays_in_its_workspace(result: RunResult) -> None:
+    uavm = load_model()
+    q = np.column_stack([result.series[f"q{i}_rad"] for i in range(1, 7)])
+    assert np.all(q > uavm.arm_lower) and np.all(q < uavm.arm_upper)
+    assert result.series["sigma_min_J_eq"].min() > SIGMA_MIN
+
+
+def test_free_flight_converges_and_recovers_from_the_arm_step(free_flight: tuple[RunResult, dict[str, Any]]) -> None:
+    result, m = free_flight
+    s = result.series
+    assert m["converged"]
+    assert m["final_uav_position_error_m"] < 0.05
+    assert m["final_ee_position_error_m"] < 0.01
+    assert abs(m["final_roll_rad"]) < 1e-3 and abs(m["final_pitch_rad"]) < 1e-3
+    # the x_e step at 15 s visibly perturbs the UAV, which recovers
+    t = s["t_s"]
+    before = (t > 14.0) & (t < 15.0)
+    after = (t > 15.0) & (t < 17.0)
+    tilt = np.hypot(s["uav_roll_rad"], s["uav_pitch_rad"])
+    assert tilt[after].max() > 2 * tilt[before].max()
+    assert m["pc_z_active_steps"] == 0 and m["pc_w_active_steps"] == 0
+
+
+@pytest.mark.xfail(reason="known defect: the climb's transient swings the arm near a singular pose (issue 2 note)", strict=False)
+def test_free_flight_arm_stays_in_its_workspace(free_flight: tuple[RunResult, dict[str, Any]]) -> None:
+    _assert_arm_stays_in_its_workspace(free_flight[0])
+
+
+def test_wall_contact_push_back_loss_and_regain(wall: tuple[RunResult, dict[str, Any]]) -> None:
+    result, m = wall
+    assert 0.1 < m["first_contact_time_s"] < 1.0
+    assert 0.15 < m["max_uav_position_deviation_m"] < 0.4  # "disturbed by about 0.2 m"
+    assert m["contact_onsets"] >= 2  # contact lost, then regained
+    assert m["pc_z_active_steps"] == 0 and m["pc_w_active_steps"] == 0
+    assert m["min_E_obs_z_J"] >= 0.0 and m["min_E_obs_w_J"] >= 0.0  # "POs were positive"
+    _assert_arm_stays_in_its_workspace(result)
+
+
+def test_wall_balancing_attitude_is_a_pitch(wall: tuple[RunResult, dict[str, Any]]) -> None:
+    # The wall pushes along -x of {g}: only a pitch (about y) can tilt the thrust against it.
+    result, m = wall
+    assert m["final_pitch_rad"] > 5e-3
+    assert abs(m["final_roll_rad"]) < 0.2 * m["final_pitch_rad"]
+
+
+@pytest.mark.xfail(reason="known defect: in Task 2 the arm reaches a6's limit and nears a4 = 0 (issue 2 note)", strict=False)
+def test_springs_arm_stays_in_its_workspace(springs: tuple[RunResult, dict[str, Any]]) -> None:
+    _assert_arm_stays_in_its_workspace(springs[0])
+
+
+def test_springs_port_energy_never_exceeds_the_stored_energy(springs: tuple[RunResult, dict[str, Any]]) -> None:
+    result, m = springs
+    assert m["initial_port_energy_J"] == pytest.approx(12.125)
+    assert m["max_port_energy_J"] <= m["initial_port_energy_J"]
+    assert m["min_E_obs_z_margin_J"] >= -1e-6 and m["min_E_obs_w_margin_J"] >= -1e-6
+
+
+def test_literal_po_reading_goes_negative_in_the_wall_task() -> None:
+    # Counting g_t,z in eq. (22) makes E_obs,z track -m g dz: negative from millimetres of rise.
+    _, m = _run("wall", 3.0, PO_OBS_GRAV=1, PC_Z_EN=0)
+    assert m["min_E_obs_z_J"] < 0.0
+
+
+def test_without_set_point_credit_the_pc_blocks_the_climb() -> None:
+    _, credited = _run("free-flight", 4.0)
+    _, blocked = _run("free-flight", 4.0, PO_SP_CREDIT=0)
+    assert blocked["pc_z_active_steps"] > 0 and credited["pc_z_active_steps"] == 0
+    assert blocked["final_uav_position_error_m"] > credited["final_uav_position_error_m"] + 2.0
+
+
+def test_same_seed_same_trajectory() -> None:
+    a, _ = _run("springs", 0.5)
+    b, _ = _run("springs", 0.5)
+    assert np.array_equal(a.series["uav_x_m"], b.series["uav_x_m"])

@@ -1,0 +1,67 @@
+"""The ``uavm-sitl`` command line, run as a user would (a real subprocess)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+
+def _cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "uavm_sitl.cli", *args], capture_output=True, text=True, cwd=cwd, timeout=300
+    )
+
+
+def test_model_prints_path_mass_com_and_limits() -> None:
+    out = _cli("model")
+    assert out.returncode == 0, out.stderr
+    assert "uavm.urdf" in out.stdout and "total mass" in out.stdout and "CoM" in out.stdout
+    assert out.stdout.count("deg") >= 12
+
+
+def test_scenario_writes_metrics_series_and_figure(tmp_path: Path) -> None:
+    out = _cli("scenario", "wall", "--duration", "1.0", "--out", str(tmp_path / "w"), "--no-progress")
+    assert out.returncode == 0, out.stderr
+    metrics = json.loads((tmp_path / "w" / "metrics.json").read_text())
+    for key in (
+        "scenario", "sim_time_s", "wall_time_s", "real_time_factor", "first_contact_time_s",
+        "max_uav_position_deviation_m", "final_uav_position_error_m", "final_ee_position_error_m",
+        "final_roll_rad", "final_pitch_rad", "pc_z_active_steps", "pc_w_active_steps", "min_E_obs_z_J",
+        "min_E_obs_w_J", "E_z0_J", "E_w0_J", "initial_port_energy_J", "max_port_energy_J", "converged",
+    ):
+        assert key in metrics
+    assert metrics["sim_time_s"] == pytest.approx(1.0)
+    series = np.load(tmp_path / "w" / "timeseries.npz")
+    assert series["t_s"].size == 1000 and "force_x_N" in series and "E_obs_z_J" in series
+    assert (tmp_path / "w" / "wall.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (("scenario", "nope"), "unknown scenario"),
+        (("scenario", "wall", "--set", "NOPE=1"), "unknown parameter 'NOPE'"),
+        (("scenario", "wall", "--set", "EE_KP_T=nan"), "EE_KP_T"),
+        (("scenario", "wall", "--set", "EE_KP_T=-5"), "EE_KP_T"),
+        (("scenario", "wall", "--set", "EE_KP_T"), "KEY=VALUE"),
+        (("scenario", "wall", "--duration", "-1"), "--duration"),
+    ],
+)
+def test_user_errors_exit_2_with_one_line(tmp_path: Path, args: tuple[str, ...], message: str) -> None:
+    out = _cli(*args, "--out", str(tmp_path / "o"))
+    assert out.returncode == 2
+    assert message in out.stderr
+    assert "Traceback" not in out.stderr and len(out.stderr.strip().splitlines()) == 1
+
+
+def test_bench_reports_step_floor_ratio_and_rtf() -> None:
+    out = _cli("bench", "--json", "--steps", "200", "--repeats", "1")
+    assert out.returncode == 0, out.stderr
+    result = json.loads(out.stdout)
+    assert {"step_us", "floor_us", "ratio", "real_time_factor"} <= result.keys()
+    assert result["step_us"] > result["floor_us"] > 0

@@ -1,0 +1,88 @@
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+
+from uavm_sitl.errors import ParameterError
+from uavm_sitl.params import PARAMETERS, ParamSet, parse_assignments
+
+
+def test_every_parameter_is_mavlink_legal_and_documented() -> None:
+    assert len(PARAMETERS) > 30
+    for p in PARAMETERS.values():
+        assert len(p.name) <= 16 and p.name.upper() == p.name
+        assert p.min <= p.default <= p.max
+        assert p.doc
+
+
+def test_paper_gains_are_the_defaults() -> None:
+    p = ParamSet()
+    assert (p["EE_KP_T"], p["EE_KP_R"], p["EE_KD_T"], p["EE_KD_R"]) == (100.0, 100.0, 10.0, 10.0)
+    assert p["ENV_WALL_X"] == 0.4 and p["ENV_WALL_K"] == 1000.0 and p["ENV_SPRING_K"] == 1000.0
+
+
+def test_rotational_gains_exceed_translational_ones() -> None:
+    # Paper, Section III-B: D_w, D_phi larger than D_r,p, D_r,i.
+    p = ParamSet()
+    rotational = min(p["UAV_DW_X"], p["UAV_DW_Y"], p["UAV_DPHI_RP"])
+    translational = max(p["UAV_DRP_XY"], p["UAV_DRI_XY"])
+    assert rotational > translational
+
+
+@pytest.mark.parametrize(
+    "name, value, message",
+    [
+        ("UAV_DZ", "nan", "not finite"),
+        ("UAV_DZ", math.inf, "not finite"),
+        ("UAV_DZ", -1, "outside"),
+        ("UAV_DZ", "abc", "not a number"),
+        ("PC_Z_EN", 0.5, "not an integer"),
+        ("PC_Z_EN", 2, "outside"),
+        ("NOPE", 1, "unknown parameter"),
+    ],
+)
+def test_invalid_values_are_refused_and_change_nothing(name: str, value: object, message: str) -> None:
+    p = ParamSet()
+    before = dict(p)
+    with pytest.raises(ParameterError, match=message):
+        p.set(name, value)
+    assert dict(p) == before
+
+
+def test_update_is_all_or_nothing() -> None:
+    p = ParamSet()
+    with pytest.raises(ParameterError):
+        p.update({"UAV_DZ": 10, "EE_KP_T": "nan"})
+    assert p["UAV_DZ"] == PARAMETERS["UAV_DZ"].default
+
+
+def test_unknown_name_suggests_the_closest() -> None:
+    with pytest.raises(ParameterError, match="did you mean UAV_DZ"):
+        ParamSet().set("UAV_DZZ", 1)
+
+
+def test_file_round_trip(tmp_path: Path) -> None:
+    p = ParamSet({"UAV_DZ": 123.0, "PC_Z_EN": 0})
+    path = tmp_path / "p.yaml"
+    p.save(path)
+    q = ParamSet()
+    q.load(path)
+    assert dict(q) == dict(p)
+
+
+@pytest.mark.parametrize("text", ["UAV_DZ: [1, 2]\n", "- 1\n- 2\n", "UAV_DZ: 1\nBOGUS: 2\n", "UAV_DZ: {\n"])
+def test_broken_files_are_refused_with_the_file_name(tmp_path: Path, text: str) -> None:
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    p = ParamSet()
+    with pytest.raises(ParameterError, match="bad.yaml"):
+        p.load(path)
+    assert dict(p) == dict(ParamSet())
+
+
+def test_parse_assignments() -> None:
+    assert parse_assignments(["uav_dz=5", "EE_KP_T = 3"]) == {"UAV_DZ": "5", "EE_KP_T": " 3"}
+    with pytest.raises(ParameterError, match="KEY=VALUE"):
+        parse_assignments(["UAV_DZ"])

@@ -1,0 +1,190 @@
+"""``uavm-sitl``: the orchestration command line.
+
+    uavm-sitl model                         the shipped URDF: path, mass, CoM, joint limits
+    uavm-sitl params [--json]               the parameter registry with units and bounds
+    uavm-sitl scenario NAME [--out DIR] [--duration S] [--set KEY=VALUE ...]
+    uavm-sitl bench [--json] [--steps N]
+
+User errors (unknown scenario or parameter, invalid value, unwritable output)
+print one line and exit with code 2; no stack trace.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+from uavm_sitl.errors import UavmError
+from uavm_sitl.params import PARAMETERS, ParamSet, parse_assignments
+from uavm_sitl.scenarios import SCENARIOS, get_scenario
+
+EXIT_USAGE = 2
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="uavm-sitl", description=__doc__.split("\n\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    sub.add_parser("model", help="print the shipped URDF's path, total mass, CoM and joint limits")
+
+    p_params = sub.add_parser("params", help="list every parameter with default, bounds and unit")
+    p_params.add_argument("--json", action="store_true", help="machine-readable output")
+
+    p_scen = sub.add_parser("scenario", help="run one of the paper's scenarios headless")
+    p_scen.add_argument("name", help=f"one of: {', '.join(SCENARIOS)}")
+    p_scen.add_argument("--out", type=Path, default=None, help="output folder (default ./runs/NAME)")
+    p_scen.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the scenario's)")
+    p_scen.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a parameter")
+    p_scen.add_argument("--params", type=Path, default=None, help="YAML file of NAME: value overrides")
+    p_scen.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    p_bench = sub.add_parser("bench", help="time the full control step against the bare Pinocchio floor")
+    p_bench.add_argument("--json", action="store_true", help="print JSON with step_us, floor_us, ratio, real_time_factor")
+    p_bench.add_argument("--steps", type=int, default=3000, help="steps per timing repeat (default 3000)")
+    p_bench.add_argument("--repeats", type=int, default=5, help="repeats; the median is reported (default 5)")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _build_parser().parse_args(argv)
+    try:
+        return _COMMANDS[args.command](args)
+    except UavmError as exc:
+        print(f"uavm-sitl: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("uavm-sitl: interrupted", file=sys.stderr)
+        return 130
+
+
+def _cmd_model(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from firmware_sim.model import X_E_INITIAL, load_model, solve_arm_ik
+
+    uavm = load_model()
+    q_m = solve_arm_ik(uavm, X_E_INITIAL)
+    com = uavm.com_in_fuselage(q_m)
+    print(f"URDF:        {uavm.urdf_path}")
+    print(f"total mass:  {uavm.total_mass:.3f} kg (UAV 37.6 kg + arm and tool)")
+    print(f"CoM in {{f}}:  [{com[0]:+.4f}, {com[1]:+.4f}, {com[2]:+.4f}] m at x_e(0) = {X_E_INITIAL.tolist()}")
+    print("joint limits:")
+    for name, lo, hi, q in zip(uavm.arm_joint_names, uavm.arm_lower, uavm.arm_upper, q_m):
+        print(f"  {name}: [{math.degrees(lo):+7.1f}, {math.degrees(hi):+7.1f}] deg   at x_e(0): {math.degrees(q):+7.2f} deg")
+    del np
+    return 0
+
+
+def _cmd_params(args: argparse.Namespace) -> int:
+    if args.json:
+        rows = [vars(p) for p in PARAMETERS.values()]
+        print(json.dumps(rows, indent=2))
+        return 0
+    for p in PARAMETERS.values():
+        print(f"{p.name:<16} {p.default:>10g}  [{p.min:g}, {p.max:g}] {p.unit:<12} {p.doc}")
+    return 0
+
+
+def _cmd_scenario(args: argparse.Namespace) -> int:
+    from uavm_sitl.report import compute_metrics, write_outputs
+    from uavm_sitl.simulate import run_scenario
+
+    scenario = get_scenario(args.name)
+    params = ParamSet()
+    if args.params is not None:
+        params.load(args.params)
+    params.update(parse_assignments(args.set))
+    out = args.out if args.out is not None else Path("runs") / scenario.name
+    _check_writable(out)
+    duration = scenario.duration_s if args.duration is None else args.duration
+
+    with _progress(not args.no_progress and sys.stderr.isatty(), duration, scenario.name) as update:
+        result = run_scenario(scenario, params, duration_s=args.duration, progress=update)
+    metrics = compute_metrics(scenario, result.series, result.wall_time_s)
+    metrics["parameters_changed"] = params.changed()
+    paths = write_outputs(out, scenario, result.series, metrics)
+    print(json.dumps({k: metrics[k] for k in _SUMMARY_KEYS}, indent=2))
+    for path in paths:
+        print(f"wrote {path}")
+    return 0
+
+
+_SUMMARY_KEYS = (
+    "scenario",
+    "sim_time_s",
+    "real_time_factor",
+    "first_contact_time_s",
+    "max_uav_position_deviation_m",
+    "final_uav_position_error_m",
+    "pc_z_active_steps",
+    "pc_w_active_steps",
+    "min_E_obs_z_J",
+    "min_E_obs_w_J",
+    "max_port_energy_J",
+    "converged",
+)
+
+
+def _check_writable(out: Path) -> None:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UavmError(f"cannot create output folder {out}: {exc.strerror}") from None
+    if not out.is_dir():
+        raise UavmError(f"output path {out} is not a folder")
+
+
+class _progress:
+    """A rich progress bar in simulated seconds, or nothing when not on a terminal."""
+
+    def __init__(self, enabled: bool, total_s: float, label: str) -> None:
+        self.enabled = enabled
+        self.total = total_s
+        self.label = label
+        self._bar: Any = None
+
+    def __enter__(self) -> Any:
+        if not self.enabled:
+            return None
+        from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+        self._bar = Progress(
+            TextColumn("{task.description}"),
+            BarColumn(),
+            TextColumn("{task.completed:.1f}/{task.total:.0f} s sim"),
+            TimeRemainingColumn(),
+            transient=True,
+        )
+        self._bar.__enter__()
+        task = self._bar.add_task(self.label, total=self.total)
+        return lambda t: self._bar.update(task, completed=t)
+
+    def __exit__(self, *exc: object) -> None:
+        if self._bar is not None:
+            self._bar.__exit__(*exc)
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from uavm_sitl.bench import bench_core
+
+    if args.steps < 100 or args.repeats < 1:
+        raise UavmError("--steps must be >= 100 and --repeats >= 1")
+    result = bench_core(steps=args.steps, repeats=args.repeats)
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        print(f"full step   {result['step_us']:8.2f} us  (kinematics, 3 controllers, PO/PC, environment, ABA, integrate)")
+        print(f"floor       {result['floor_us']:8.2f} us  (the bare Pinocchio calls the step makes)")
+        print(f"ratio       {result['ratio']:8.2f}")
+        print(f"real-time factor at {result['control_rate_hz']:.0f} Hz: {result['real_time_factor']:.1f}")
+    return 0
+
+
+_COMMANDS = {"model": _cmd_model, "params": _cmd_params, "scenario": _cmd_scenario, "bench": _cmd_bench}
+
+if __name__ == "__main__":
+    sys.exit(main())
