@@ -75,18 +75,35 @@ class Dynamics:
         self._fext = pin.StdVec_Force()
         for _ in range(self.model.njoints):
             self._fext.append(pin.Force.Zero())
+        self._ee_force = pin.Force.Zero()  # the environment's wrench at {e}, refilled every step
+        self._damping_of: tuple[DragCoefficients, float] | None = None
+        self._damping = np.zeros(self.model.nv)
+        self._dt, self._dt_array = 0.0, np.array(0.0)  # dT as a 0-d array: array * array is cheaper than array * float
+
+    def _update_passive_damping(self) -> None:
+        """diag(c_xy, c_xy, c_z, c_rot, c_rot, c_rot, b, ..., b): the fuselage drag and the joint friction."""
+        c, b = self.drag, self.joint_damping
+        drag = (c.xy, c.xy, c.z, c.rotation, c.rotation, c.rotation)
+        self._damping = np.array(drag + (b,) * (self.model.nv - 6))
+        self._damping_of = (c, b)
 
     def acceleration(self, q: Array, v: Array, tau_b: Array, ee_body_wrench: Array) -> Array:
         """xi_q_dot (eq. 2) for body input tau_b (12) and the environment's body wrench at {e} (6)."""
-        tau = tau_b.copy()
-        tau[:6] += self.drag.wrench(v[:6])
-        tau[6:] -= self.joint_damping * v[6:]
-        self._fext[self._ee_joint] = self._ee_in_joint.act(pin.Force(ee_body_wrench))
+        if self._damping_of != (self.drag, self.joint_damping):  # first call, or drag / b replaced
+            self._update_passive_damping()
+        # tau_b + drag.wrench(V_f) on the fuselage, tau_b - b qdot_m on the joints
+        tau = tau_b - self._damping * v
+        force = self._ee_force
+        force.vector = ee_body_wrench
+        self._fext[self._ee_joint] = self._ee_in_joint.act(force)
         return pin.aba(self.model, self.data, q, v, tau, self._fext)
 
     def step(self, q: Array, v: Array, tau_b: Array, ee_body_wrench: Array, dt: float) -> tuple[Array, Array]:
         """Advance (q, v) by ``dt`` seconds with inputs held constant (zero-order hold)."""
         a = self.acceleration(q, v, tau_b, ee_body_wrench)
+        if dt != self._dt:
+            self._dt, self._dt_array = dt, np.array(float(dt))
+        dt = self._dt_array
         v_next = v + a * dt
         q_next = pin.integrate(self.model, q, v_next * dt)
         return q_next, v_next

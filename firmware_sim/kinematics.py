@@ -19,14 +19,30 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from firmware_sim.rotations import rate_map, rate_map_inverse, rpy_from_matrix
+from firmware_sim.rotations import (
+    Rows,
+    mat3_T_mat3,
+    mat3_T_vec,
+    mat3_vec,
+    quaternion_rows,
+    rate_map,
+    rate_map_inverse_rows,
+    rpy_angles,
+)
 
 Array = NDArray[np.float64]
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Sensed:
-    """Full state of the UAV-M at one instant, in the paper's frames and SI units."""
+    """Full state of the UAV-M at one instant, in the paper's frames and SI units.
+
+    Built once per control step and only read afterwards (not frozen: a frozen
+    dataclass costs microseconds per step to build). To save allocations most
+    fields are views of a few arrays: v_f, w_f, qdot_m of xi_q; J_ef of the frame
+    Jacobian; R_fe of T; r_e, R_e of the 4x4 pose gT_e; r_f, R_f, phi_f, q_m, com_f,
+    x_e, v_e_world and T of one packed vector.
+    """
 
     r_f: Array  # g r_f (m), UAV position in {g} (ENU)
     R_f: Array  # gR_f, rotation {g} <- {f}
@@ -55,56 +71,80 @@ def sense(model: pin.Model, ee_frame_id: int, data: pin.Data, q: Array, v: Array
     ``model`` carries the gravity used for g(q) (the dynamics' copy of the UAV-M model).
     """
     pin.computeJointJacobians(model, data, q)
-    pin.updateFramePlacement(model, data, ee_frame_id)
+    ee = pin.updateFramePlacement(model, data, ee_frame_id)
     jac = pin.getFrameJacobian(model, data, ee_frame_id, pin.LOCAL)
-    gravity = np.array(pin.computeGeneralizedGravity(model, data, q))
-    com_world = np.array(pin.centerOfMass(model, data, q, False))
+    gravity = pin.computeGeneralizedGravity(model, data, q)
+    if not gravity.flags.owndata:  # a view of data.g would change with the next step
+        gravity = gravity.copy()
+    # CoM from the placements data.oMi the two calls above computed for q (no third kinematics pass)
+    com_world = pin.centerOfMass(model, data, pin.KinematicLevel.POSITION, False).tolist()
 
-    base = data.oMi[1]
-    R_f = np.array(base.rotation)
-    r_f = np.array(base.translation)
-    ee = data.oMf[ee_frame_id]
-    R_e = np.array(ee.rotation)
-    r_e = np.array(ee.translation)
-    R_fe = R_f.T @ R_e
-    r_ef = R_f.T @ (r_e - r_f)
-    phi_e = rpy_from_matrix(R_fe)
+    # Poses on Python floats. gT_f comes straight from q (the free-flyer root, model.uav_pose).
+    q_values = q.tolist()
+    x, y, z = r_f = q_values[:3]
+    R_f = quaternion_rows(q_values[3:7])
+    T_e = ee.homogeneous  # gT_e (a copy)
+    (e00, e01, e02, e03), (e10, e11, e12, e13), (e20, e21, e22, e23), _ = T_e.tolist()
+    R_e = ((e00, e01, e02), (e10, e11, e12), (e20, e21, e22))
+    R_fe = mat3_T_mat3(R_f, R_e)  # ^fR_e = R_f^T R_e
+    r_ef = mat3_T_vec(R_f, (e03 - x, e13 - y, e23 - z))  # ^f r_e/f = R_f^T (r_e - r_f)
+    phi_e = rpy_angles(R_fe)
+    Q_inv = rate_map_inverse_rows(phi_e[0], phi_e[1])
 
-    J_ef = jac[:, :6]
-    J_eq = jac[:, 6:]
-    T = transform_T(R_fe, phi_e)
-    qdot_m = v[6:]
-    xdot_e = T @ (J_eq @ qdot_m)
-    V_e = jac @ v
+    xi_q = v.copy()
+    v_e_world = mat3_vec(R_e, jac[:3].dot(xi_q).tolist())  # gR_e times the linear part of V_e
+    c0, c1, c2 = com_world
+    com_f = mat3_T_vec(R_f, (c0 - x, c1 - y, c2 - z))  # R_f^T (com - r_f)
+
+    # The small results and T are views of one array: one allocation instead of ten.
+    packed = np.fromiter(
+        (*r_f, *R_f[0], *R_f[1], *R_f[2], *rpy_angles(R_f), *com_f, *r_ef, *phi_e, *v_e_world, *q_values[7:])
+        + _block_diagonal_entries(R_fe, Q_inv),  # T = diag(^fR_e, ^eQ_f^-1), Lemma 2
+        float,
+        69,
+    )
+    T = packed[33:69].reshape(6, 6)
+    J_eq = jac[:, 6:].copy()  # contiguous: the products with it are cheaper
+    qdot_m = xi_q[6:]
+    # positional: keyword matching costs ~1 us for 19 fields
     return Sensed(
-        r_f=r_f,
-        R_f=R_f,
-        phi_f=rpy_from_matrix(R_f),
-        v_f=v[:3].copy(),
-        w_f=v[3:6].copy(),
-        q_m=q[7:].copy(),
-        qdot_m=qdot_m.copy(),
-        xi_q=v.copy(),
-        gravity=gravity,
-        com_f=R_f.T @ (com_world - r_f),
-        x_e=np.concatenate((r_ef, phi_e)),
-        xdot_e=xdot_e,
-        R_fe=R_fe,
-        J_ef=J_ef,
-        J_eq=J_eq,
-        T=T,
-        r_e=r_e,
-        R_e=R_e,
-        v_e_world=R_e @ V_e[:3],
+        packed[0:3],  # r_f
+        packed[3:12].reshape(3, 3),  # R_f
+        packed[12:15],  # phi_f
+        xi_q[:3],  # v_f
+        xi_q[3:6],  # w_f
+        packed[27:33],  # q_m
+        qdot_m,
+        xi_q,
+        gravity,
+        packed[15:18],  # com_f
+        packed[18:24],  # x_e
+        T.dot(J_eq.dot(qdot_m)),  # xdot_e = T J_eq qdot_m (Lemma 2)
+        T[:3, :3],  # R_fe
+        jac[:, :6],  # J_ef
+        J_eq,
+        T,
+        T_e[:3, 3],  # r_e
+        T_e[:3, :3],  # R_e
+        packed[24:27],  # v_e_world
+    )
+
+
+def _block_diagonal_entries(A: Rows, B: Rows) -> tuple[float, ...]:
+    """The 36 entries (row-major) of diag(A, B) for two 3x3 matrices given by their rows."""
+    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = A
+    (b00, b01, b02), (b10, b11, b12), (b20, b21, b22) = B
+    return (
+        (a00, a01, a02, 0.0, 0.0, 0.0, a10, a11, a12, 0.0, 0.0, 0.0, a20, a21, a22, 0.0, 0.0, 0.0)
+        + (0.0, 0.0, 0.0, b00, b01, b02, 0.0, 0.0, 0.0, b10, b11, b12, 0.0, 0.0, 0.0, b20, b21, b22)
     )
 
 
 def transform_T(R_fe: Array, phi_e: Array) -> Array:
     """T = diag(^fR_e, ^eQ_f^-1) of Lemma 2."""
-    T = np.zeros((6, 6))
-    T[:3, :3] = R_fe
-    T[3:, 3:] = rate_map_inverse(phi_e)
-    return T
+    rows = R_fe.tolist() if isinstance(R_fe, np.ndarray) else R_fe
+    entries = _block_diagonal_entries(rows, rate_map_inverse_rows(phi_e[0], phi_e[1]))
+    return np.fromiter(entries, float, 36).reshape(6, 6)
 
 
 def transform_T_inverse(R_fe: Array, phi_e: Array) -> Array:

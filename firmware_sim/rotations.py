@@ -6,25 +6,38 @@ paper's ``w_f = fQ_g * d/dt(g phi_f)`` and ``w_e = eQ_f * d/dt(f phi_e)``.
 
 Scalar ``math`` is used on purpose: these run every 1 ms step and numpy's per-call
 overhead on 3-vectors is larger than the arithmetic (see shared/notes/performance.md).
+The per-step code works on Python floats: ``rpy_angles``, ``quaternion_rows``,
+``rate_map_inverse_rows`` and the 3x3 helpers at the end take and return floats
+(matrices as rows), the other functions ndarrays.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 
 Array = NDArray[np.float64]
+Vec3 = Sequence[float]  # a 3-vector as floats (tuple or list)
+Rows = Sequence[Sequence[float]]  # a 3x3 matrix as its rows of floats
+Rows3 = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
+
+
+def rpy_angles(rows: Rows) -> tuple[float, float, float]:
+    """RPY angles (alpha, beta, gamma) as floats, from the rows of ``Rz(g) Ry(b) Rx(a)``."""
+    (r00, _, _), (r10, _, _), (r20, r21, r22) = rows
+    beta = math.atan2(-r20, math.hypot(r00, r10))
+    alpha = math.atan2(r21, r22)
+    gamma = math.atan2(r10, r00)
+    return alpha, beta, gamma
 
 
 def rpy_from_matrix(rotation: Array) -> Array:
     """RPY angles [alpha, beta, gamma] (rad) of ``rotation = Rz(g) Ry(b) Rx(a)``, beta in [-pi/2, pi/2]."""
-    r = rotation
-    beta = math.atan2(-r[2, 0], math.hypot(r[0, 0], r[1, 0]))
-    alpha = math.atan2(r[2, 1], r[2, 2])
-    gamma = math.atan2(r[1, 0], r[0, 0])
-    return np.array((alpha, beta, gamma))
+    rows = rotation.tolist() if isinstance(rotation, np.ndarray) else rotation
+    return np.array(rpy_angles(rows))
 
 
 def matrix_from_rpy(rpy: Array) -> Array:
@@ -41,6 +54,20 @@ def matrix_from_rpy(rpy: Array) -> Array:
     )
 
 
+def quaternion_rows(xyzw: Vec3) -> Rows3:
+    """Rows of the rotation matrix of the unit quaternion (x, y, z, w), as Eigen computes it."""
+    x, y, z, w = xyzw
+    tx, ty, tz = 2.0 * x, 2.0 * y, 2.0 * z
+    twx, twy, twz = tx * w, ty * w, tz * w
+    txx, txy, txz = tx * x, ty * x, tz * x
+    tyy, tyz, tzz = ty * y, tz * y, tz * z
+    return (
+        (1.0 - (tyy + tzz), txy - twz, txz + twy),
+        (txy + twz, 1.0 - (txx + tzz), tyz - twx),
+        (txz - twy, tyz + twx, 1.0 - (txx + tyy)),
+    )
+
+
 def rate_map(rpy: Array) -> Array:
     """Q(rpy): body angular velocity = Q @ d/dt(rpy) (rad/s); singular at beta = +-pi/2."""
     ca, sa = math.cos(rpy[0]), math.sin(rpy[0])
@@ -48,12 +75,17 @@ def rate_map(rpy: Array) -> Array:
     return np.array(((1.0, 0.0, -sb), (0.0, ca, sa * cb), (0.0, -sa, ca * cb)))
 
 
+def rate_map_inverse_rows(alpha: float, beta: float) -> Rows3:
+    """Rows of Q(rpy)^-1."""
+    ca, sa = math.cos(alpha), math.sin(alpha)
+    cb, sb = math.cos(beta), math.sin(beta)
+    tb = sb / cb
+    return (1.0, sa * tb, ca * tb), (0.0, ca, -sa), (0.0, sa / cb, ca / cb)
+
+
 def rate_map_inverse(rpy: Array) -> Array:
     """Q(rpy)^-1: d/dt(rpy) = Q^-1 @ body angular velocity."""
-    ca, sa = math.cos(rpy[0]), math.sin(rpy[0])
-    cb, sb = math.cos(rpy[1]), math.sin(rpy[1])
-    tb = sb / cb
-    return np.array(((1.0, sa * tb, ca * tb), (0.0, ca, -sa), (0.0, sa / cb, ca / cb)))
+    return np.array(rate_map_inverse_rows(rpy[0], rpy[1]))
 
 
 def rate_map_derivative(rpy: Array, rpy_rate: Array) -> Array:
@@ -78,3 +110,32 @@ def skew(v: Array) -> Array:
 def wrap_angle(angle: float) -> float:
     """Wrap an angle to (-pi, pi]."""
     return math.atan2(math.sin(angle), math.cos(angle))
+
+
+# --- 3-vectors and 3x3 matrices on Python floats -------------------------------------
+
+
+def mat3_vec(rows: Rows, x: Vec3) -> tuple[float, float, float]:
+    """A x for a 3x3 ``A`` given by its rows."""
+    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = rows
+    x0, x1, x2 = x
+    return a00 * x0 + a01 * x1 + a02 * x2, a10 * x0 + a11 * x1 + a12 * x2, a20 * x0 + a21 * x1 + a22 * x2
+
+
+def mat3_T_vec(rows: Rows, x: Vec3) -> tuple[float, float, float]:
+    """A^T x for a 3x3 ``A`` given by its rows."""
+    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = rows
+    x0, x1, x2 = x
+    return a00 * x0 + a10 * x1 + a20 * x2, a01 * x0 + a11 * x1 + a21 * x2, a02 * x0 + a12 * x1 + a22 * x2
+
+
+def mat3_T_mat3(A: Rows, B: Rows) -> Rows3:
+    """Rows of A^T B for two 3x3 matrices given by their rows."""
+    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = A
+    (b00, b01, b02), (b10, b11, b12), (b20, b21, b22) = B
+    return (
+        (a00 * b00 + a10 * b10 + a20 * b20, a00 * b01 + a10 * b11 + a20 * b21, a00 * b02 + a10 * b12 + a20 * b22),
+        (a01 * b00 + a11 * b10 + a21 * b20, a01 * b01 + a11 * b11 + a21 * b21, a01 * b02 + a11 * b12 + a21 * b22),
+        (a02 * b00 + a12 * b10 + a22 * b20, a02 * b01 + a12 * b11 + a22 * b21, a02 * b02 + a12 * b12 + a22 * b22),
+    )
+

@@ -9,6 +9,7 @@ class; neither the controllers nor the dynamics know about them.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -25,6 +26,7 @@ from firmware_sim.dynamics import DragCoefficients, Dynamics
 from firmware_sim.environment import Environment, make_environment
 from firmware_sim.kinematics import Sensed, sense
 from firmware_sim.model import X_E_INITIAL, UavmModel, configuration, solve_arm_ik
+from firmware_sim.rotations import mat3_T_vec
 
 Array = NDArray[np.float64]
 
@@ -37,9 +39,12 @@ class VehicleSetpoint:
     x_e: Array
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class StepRecord:
-    """Everything one step computed; the state is the one at the start of the step (time ``t``)."""
+    """Everything one step computed; the state is the one at the start of the step (time ``t``).
+
+    Read-only by convention (not frozen: a frozen dataclass costs microseconds per step to build).
+    """
 
     t: float
     sensed: Sensed
@@ -78,6 +83,7 @@ class Vehicle:
             uavm, drag, gravity=params["SIM_GRAVITY"], rotor_inertia=rotor, joint_damping=params["SIM_JOINT_DAMP"]
         )
         self.data = self.dynamics.model.createData()
+        self._model, self._ee_frame_id, self._mass = self.dynamics.model, uavm.ee_frame_id, uavm.total_mass
         self.q = configuration(
             np.zeros(3) if position is None else position,
             np.zeros(3) if rpy is None else rpy,
@@ -100,24 +106,20 @@ class Vehicle:
         self.environment: Environment = make_environment(environment, params, sensed.r_e)
         self.uav_controller.reset(self._uav_state(sensed))
         self._uav_setpoint = sensed.r_f.copy()  # before any set-point, the vehicle holds where it is
+        self._uav_setpoint_values = self._uav_setpoint.tolist()
 
     def sense(self) -> Sensed:
-        return sense(self.dynamics.model, self.uavm.ee_frame_id, self.data, self.q, self.v)
+        return sense(self._model, self._ee_frame_id, self.data, self.q, self.v)
 
     def _uav_state(self, s: Sensed) -> UavState:
-        return UavState(
-            r_f=s.r_f,
-            R_f=s.R_f,
-            phi_f=s.phi_f,
-            v_f=s.v_f,
-            w_f=s.w_f,
-            mass=self.uavm.total_mass,
-            com_f=s.com_f,
-            g_tz=float(s.gravity[2]),
-            g_r=s.gravity[3:6],
-        )
+        # positional, in field order: r_f, R_f, phi_f, v_f, w_f, mass, com_f, g_tz, g_r
+        gravity = s.gravity
+        return UavState(s.r_f, s.R_f, s.phi_f, s.v_f, s.w_f, self._mass, s.com_f, gravity.item(2), gravity[3:6])
 
     def _credit_setpoint_change(self, s: Sensed, position: Array) -> None:
+        # fast path of np.array_equal(position, self._uav_setpoint) (the nesting of tolist() encodes the shape)
+        if isinstance(position, np.ndarray) and position.tolist() == self._uav_setpoint_values:
+            return
         if np.array_equal(position, self._uav_setpoint):
             return
         if self.credit_setpoints:
@@ -126,51 +128,64 @@ class Vehicle:
             after = z_spring_energy(gains, s.R_f, s.r_f - position)
             self.port_z.credit(after - before)
         self._uav_setpoint = np.array(position, dtype=float)
+        self._uav_setpoint_values = self._uav_setpoint.tolist()
 
     def step(self, setpoint: VehicleSetpoint) -> StepRecord:
         """Advance the vehicle by one control period dT under ``setpoint``."""
         dt = self.dt
-        s = self.sense()
+        s = sense(self._model, self._ee_frame_id, self.data, self.q, self.v)
         self._credit_setpoint_change(s, setpoint.uav.position)
         uav = self.uav_controller.update(self._uav_state(s), setpoint.uav, dt)
+        gravity = s.gravity.tolist()
+        _, _, v_fz, w0, w1, w2 = s.xi_q[:6].tolist()  # V_f = (v_f, w_f)
 
-        v_fz = s.v_f[2]
-        g_tz = 0.0 if self.observe_gravity else float(s.gravity[2])
-        z = self.port_z.update(uav.f_th - g_tz, v_fz)
+        # body-z port (f_th, v_f,z), eq. (24)
+        g_tz = 0.0 if self.observe_gravity else gravity[2]
+        z = self.port_z.observe((uav.f_th - g_tz) * v_fz, v_fz * v_fz)
         f_th = uav.f_th - z.damping * v_fz
 
-        g_r = np.zeros(3) if self.observe_gravity else s.gravity[3:6]
-        w = self.port_w.update(uav.tau_uav - g_r, s.w_f)
-        tau_uav = uav.tau_uav - w.damping * s.w_f
+        # rotational port (tau_uav, w_f), eq. (25)
+        g0, g1, g2 = (0.0, 0.0, 0.0) if self.observe_gravity else gravity[3:6]
+        t0, t1, t2 = uav.tau_uav.tolist()
+        w = self.port_w.observe((t0 - g0) * w0 + (t1 - g1) * w1 + (t2 - g2) * w2, w0 * w0 + w1 * w1 + w2 * w2)
+        D_w_pc = w.damping
+        tau_uav_values = (t0 - D_w_pc * w0, t1 - D_w_pc * w1, t2 - D_w_pc * w2)
 
         arm = self.compliance.update(s.x_e, s.xdot_e, setpoint.x_e, s.J_eq, s.T, s.gravity[6:])
+        tau_b = np.array((0.0, 0.0, f_th, *tau_uav_values, *arm.tau_m.tolist()))  # (0, 0, f_th, tau_uav, tau_m)
+        tau_uav = tau_b[3:6]
         self.ports.update(f_th, v_fz, tau_uav, s.w_f, arm.tau_m, arm.tau_spring_damper, s.qdot_m, dt)
 
         contact = self.environment.force(s.r_e, s.v_e_world)
-        ee_wrench = np.concatenate((s.R_e.T @ contact, np.zeros(3)))
-        tau_b = np.concatenate(((0.0, 0.0, f_th), tau_uav, arm.tau_m))
+        ee_wrench = np.array((*mat3_T_vec(s.R_e.tolist(), contact.tolist()), 0.0, 0.0, 0.0))  # (eR_g f, 0)
         q, v = self.dynamics.step(self.q, self.v, tau_b, ee_wrench, dt)
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+        if not _all_finite(q.tolist() + v.tolist()):
             raise SimulationError(f"non-finite state at t = {self.time:.3f} s; the run diverged")
 
+        # positional, in field order (keyword matching costs ~0.5 us for 15 fields)
         record = StepRecord(
-            t=self.time,
-            sensed=s,
-            uav=uav,
-            f_th=f_th,
-            tau_uav=tau_uav,
-            tau_m=arm.tau_m,
-            spring_energy=arm.spring_energy,
-            D_z_pc=z.damping,
-            D_w_pc=w.damping,
-            E_obs_z=z.observed_energy,
-            E_obs_w=w.observed_energy,
-            pc_z_active=z.active,
-            pc_w_active=w.active,
-            contact_force=contact,
-            ports=PortEnergies(**vars(self.ports)),
+            self.time,  # t
+            s,  # sensed
+            uav,
+            f_th,
+            tau_uav,
+            arm.tau_m,
+            arm.spring_energy,
+            z.damping,  # D_z_pc
+            w.damping,  # D_w_pc
+            z.observed_energy,  # E_obs_z
+            w.observed_energy,  # E_obs_w
+            z.active,  # pc_z_active
+            w.active,  # pc_w_active
+            contact,  # contact_force
+            self.ports.snapshot(),  # ports
         )
         self.q, self.v = q, v
         self.step_count += 1
         self.time = self.step_count * dt
         return record
+
+
+def _all_finite(values: list[float]) -> bool:
+    """np.all(np.isfinite(values)), without numpy's reduction overhead on short vectors."""
+    return all(map(math.isfinite, values))

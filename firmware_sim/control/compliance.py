@@ -12,6 +12,8 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from math import atan2, cos, sin
+from operator import sub
 
 import numpy as np
 from numpy.typing import NDArray
@@ -34,8 +36,8 @@ class ComplianceGains:
         )
 
 
-@dataclass(frozen=True)
-class ComplianceCommand:
+@dataclass(slots=True)
+class ComplianceCommand:  # read-only by convention (not frozen: built every step)
     tau_m: Array  # N*m, joint torques sent to the arm
     tau_spring_damper: Array  # N*m, the spring-damper part alone (without g_m)
     spring_energy: float  # J, 1/2 e^T K_p e of the virtual spring
@@ -48,25 +50,32 @@ class ComplianceController:
         self.gains = gains
 
     def update(self, x_e: Array, xdot_e: Array, x_des: Array, J_eq: Array, T: Array, g_m: Array) -> ComplianceCommand:
-        error = pose_error(x_des, x_e)
-        wrench = self.gains.K_p * error - self.gains.K_d * xdot_e
-        tau_sd = J_eq.T @ (T.T @ wrench)
-        tau_m = tau_sd + g_m if self.gains.gravity_compensation else tau_sd
-        return ComplianceCommand(
-            tau_m=tau_m,
-            tau_spring_damper=tau_sd,
-            spring_energy=0.5 * float(error @ (self.gains.K_p * error)),
-        )
+        gains = self.gains
+        error = np.array(pose_error_values(_floats(x_des), x_e.tolist()))
+        K_p_error = gains.K_p * error
+        wrench = K_p_error - gains.K_d * xdot_e
+        tau_spring_damper = wrench.dot(T).dot(J_eq)  # J_eq^T (T^T wrench)
+        tau_m = tau_spring_damper + g_m if gains.gravity_compensation else tau_spring_damper
+        spring_energy = 0.5 * float(error.dot(K_p_error))  # 1/2 e^T K_p e
+        return ComplianceCommand(tau_m, tau_spring_damper, spring_energy)
+
+
+def pose_error_values(x_des: list[float], x_e: list[float]) -> list[float]:
+    """:func:`pose_error` on lists of floats (the wrap is rotations.wrap_angle, inlined)."""
+    e0, e1, e2, e3, e4, e5 = map(sub, x_des, x_e)
+    return [e0, e1, e2, atan2(sin(e3), cos(e3)), atan2(sin(e4), cos(e4)), atan2(sin(e5), cos(e5))]
 
 
 def pose_error(x_des: Array, x_e: Array) -> Array:
     """x_des - x_e with the RPY differences wrapped to (-pi, pi]."""
-    error = x_des - x_e
-    error[3:] = np.arctan2(np.sin(error[3:]), np.cos(error[3:]))
-    return error
+    return np.array(pose_error_values(_floats(x_des), _floats(x_e)))
 
 
 def spring_energy(K_p: Array, x_des: Array, x_e: Array) -> float:
     """Energy (J) stored in the compliance spring for the given set-point and pose."""
     error = pose_error(x_des, x_e)
-    return 0.5 * float(error @ (K_p * error))
+    return 0.5 * float(np.dot(error, K_p * error))
+
+
+def _floats(x: Array) -> list[float]:
+    return x.tolist() if isinstance(x, np.ndarray) else [float(c) for c in x]

@@ -39,9 +39,9 @@ Array = NDArray[np.float64]
 _FLOW_EPS = 1e-12
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class PortOutput:
-    """Result of one PO/PC step."""
+    """Result of one PO/PC step (read-only by convention; not frozen, it is built every step)."""
 
     damping: float  # D^pc for this step (N*s/m or N*m*s/rad)
     observed_energy: float  # E_obs after this step (J)
@@ -70,12 +70,17 @@ class PassivityPort:
 
     def update(self, effort: float | Array, flow: float | Array) -> PortOutput:
         """Observe one step of power ``-effort . flow`` and return the PC damping to apply to ``flow``."""
-        flow_sq = float(np.dot(flow, flow))
-        energy = self.observed_energy - float(np.dot(effort, flow)) * self.dt
+        if isinstance(effort, float) and isinstance(flow, float):
+            return self.observe(float(effort * flow), float(flow * flow))
+        return self.observe(float(np.dot(effort, flow)), float(np.dot(flow, flow)))
+
+    def observe(self, power: float, flow_sq: float) -> PortOutput:
+        """:meth:`update` for a caller that has computed ``effort . flow`` (W) and ``flow . flow`` itself."""
+        energy = self.observed_energy - power * self.dt
         damping = 0.0
-        threshold = self.threshold
+        threshold = max(self.initial_energy + self.budget_credit, 0.0)  # self.threshold, inlined
         if self.enabled and energy < -threshold and flow_sq > _FLOW_EPS:
             damping = min(-(energy + threshold) / (self.dt * flow_sq), self.damping_max)
             energy += damping * flow_sq * self.dt
         self.observed_energy = energy
-        return PortOutput(damping=damping, observed_energy=energy, active=damping > 0.0)
+        return PortOutput(damping, energy, damping > 0.0)  # (damping, observed_energy, active)

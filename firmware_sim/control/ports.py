@@ -47,6 +47,12 @@ class PortEnergies:
         dt: float,
     ) -> None:
         self.port_energy_th += f_th * v_fz * dt
-        self.port_energy_uav += float(tau_uav @ w_f) * dt
-        self.port_energy_m += float(tau_m @ qdot_m) * dt
-        self.port_energy_m_spring_damper += float(tau_m_spring_damper @ qdot_m) * dt
+        self.port_energy_uav += float(tau_uav.dot(w_f)) * dt
+        self.port_energy_m += float(tau_m.dot(qdot_m)) * dt
+        self.port_energy_m_spring_damper += float(tau_m_spring_damper.dot(qdot_m)) * dt
+
+    def snapshot(self) -> PortEnergies:
+        """A copy of the current energies."""
+        return PortEnergies(
+            self.port_energy_th, self.port_energy_uav, self.port_energy_m, self.port_energy_m_spring_damper
+        )

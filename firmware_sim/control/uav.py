@@ -28,13 +28,14 @@ allows: total mass, CoM and the gravity vector. Frames: {g} ENU, {f} FLU.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from firmware_sim.rotations import rate_map, rate_map_derivative, rate_map_inverse, skew, wrap_angle
+from firmware_sim.rotations import Vec3, wrap_angle
 
 Array = NDArray[np.float64]
 
@@ -68,9 +69,9 @@ class UavGains:
         )
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class UavState:
-    """What the UAV controller senses (perfect state) plus its allowed model data."""
+    """What the UAV controller senses (perfect state) plus its allowed model data (read-only by convention)."""
 
     r_f: Array  # m, {g}
     R_f: Array  # gR_f
@@ -91,9 +92,9 @@ class UavSetpoint:
     yaw: float = 0.0
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class UavCommand:
-    """Nominal (un-passivated) thrust and torque, with the internal errors for telemetry."""
+    """Nominal (un-passivated) thrust and torque, with the internal errors for telemetry (read-only by convention)."""
 
     f_th: float  # N, body z
     tau_uav: Array  # N*m, body
@@ -106,48 +107,156 @@ def z_spring_energy(gains: UavGains, R_f: Array, position_error: Array) -> float
     """Energy (J) in the virtual body-z spring of eqs. (15), (19): (D_z / D_r,p,z) (^fR_g D_r,p e)_z^2 / 2."""
     if gains.D_rp[2] <= 0.0:
         return 0.0
-    spring = float(R_f[:, 2] @ (gains.D_rp * position_error))
+    spring = float(np.dot(R_f[:, 2], gains.D_rp * position_error))
     return 0.5 * gains.D_z / gains.D_rp[2] * spring * spring
 
 
+@dataclass(frozen=True)
+class _FloatGains:
+    """:class:`UavGains` as Python floats (3-vectors as tuples), for :meth:`UavController.update`."""
+
+    D_z: float
+    minus_D_w: Vec3  # -D_w
+    D_w: Vec3
+    minus_D: Vec3  # -D
+    D_phi: Vec3
+    D_rp: Vec3
+    D_ri: Vec3
+    integral_max: float
+    integral_radius: float
+    dq_sign: float
+
+    @classmethod
+    def of(cls, g: UavGains) -> _FloatGains:
+        def vec(x: Array) -> Vec3:
+            return tuple(float(c) for c in x)
+
+        return cls(
+            D_z=float(g.D_z),
+            minus_D_w=vec(-g.D_w),
+            D_w=vec(g.D_w),
+            minus_D=vec(-g.D),
+            D_phi=vec(g.D_phi),
+            D_rp=vec(g.D_rp),
+            D_ri=vec(g.D_ri),
+            integral_max=float(g.integral_max),
+            integral_radius=float(g.integral_radius),
+            dq_sign=float(g.dq_sign),
+        )
+
+
 class UavController:
-    """Stateful controller: w_f^ref and the position-error integral."""
+    """Stateful controller: w_f^ref and the position-error integral.
+
+    :meth:`update` computes on Python floats (see :mod:`firmware_sim.rotations`):
+    numpy's per-call overhead on 3-vectors is larger than the arithmetic.
+    """
 
     def __init__(self, gains: UavGains) -> None:
         self.gains = gains
         self.w_ref = np.zeros(3)
         self.position_integral = np.zeros(3)
+        self._float_gains = _FloatGains.of(gains)
+        self._float_gains_of = gains
 
     def reset(self, state: UavState) -> None:
         """Start bumpless: w_f^ref = w_f, empty integral."""
         self.w_ref = state.w_f.copy()
         self.position_integral = np.zeros(3)
 
+    def _gains(self) -> _FloatGains:
+        if self._float_gains_of is not self.gains:  # the gains were replaced
+            self._float_gains = _FloatGains.of(self.gains)
+            self._float_gains_of = self.gains
+        return self._float_gains
+
     def update(self, state: UavState, setpoint: UavSetpoint, dt: float) -> UavCommand:
         """Compute f_th and tau_uav for this step, then advance w_f^ref and the integral by ``dt``."""
-        g = self.gains
-        position_error = state.r_f - setpoint.position
-        R_fg = state.R_f.T
-        v_tilde = state.v_f + R_fg @ (g.D_rp * position_error) + R_fg @ (g.D_ri * self.position_integral)
-
-        phi_error = state.phi_f.copy()
-        phi_error[2] = wrap_angle(phi_error[2] - setpoint.yaw)
-        Q = rate_map(state.phi_f)
-        Q_dphi = Q @ (g.D_phi * phi_error)
-        w_tilde = state.w_f + Q_dphi
-
+        g = self._gains()
         w_ref = self.w_ref
+        r0, r1, r2 = state.r_f.tolist()
+        position = setpoint.position
+        p0, p1, p2 = position.tolist() if isinstance(position, np.ndarray) else position
+        e0, e1, e2 = r0 - p0, r1 - p1, r2 - p2  # position error r_f - r_f^des
+        i0, i1, i2 = self.position_integral.tolist()
+
+        # eq. (19): v~_f = v_f + ^fR_g D_r,p e + ^fR_g D_r,i int e, with ^fR_g x = R_f^T x
+        (R00, R01, R02), (R10, R11, R12), (R20, R21, R22) = state.R_f.tolist()
+        (kp0, kp1, kp2), (ki0, ki1, ki2) = g.D_rp, g.D_ri
+        a0, a1, a2 = kp0 * e0, kp1 * e1, kp2 * e2
+        b0, b1, b2 = ki0 * i0, ki1 * i1, ki2 * i2
+        v0, v1, v2 = state.v_f.tolist()
+        v_tilde = (
+            v0 + (R00 * a0 + R10 * a1 + R20 * a2) + (R00 * b0 + R10 * b1 + R20 * b2),
+            v1 + (R01 * a0 + R11 * a1 + R21 * a2) + (R01 * b0 + R11 * b1 + R21 * b2),
+            v2 + (R02 * a0 + R12 * a1 + R22 * a2) + (R02 * b0 + R12 * b1 + R22 * b2),
+        )
+
+        # eq. (18): w~_f = w_f + fQ_g D_phi phi~_f
+        alpha, beta, gamma = state.phi_f.tolist()
+        dphi0, dphi1, dphi2 = g.D_phi
+        D_phi_error = (dphi0 * alpha, dphi1 * beta, dphi2 * wrap_angle(gamma - setpoint.yaw))
+        w_f = state.w_f.tolist()
+        Q_D_phi_error, d_Q_D_phi_error = _attitude_terms(alpha, beta, w_f, D_phi_error, g.D_phi)
+        (w0, w1, w2), (qk0, qk1, qk2) = w_f, Q_D_phi_error
+        w_tilde = (w0 + qk0, w1 + qk1, w2 + qk2)
+
+        # eqs. (15), (16)
         f_th = -g.D_z * v_tilde[2] + state.g_tz
-        tau_uav = -g.D_w * (state.w_f - w_ref) + state.g_r
+        (nw0, nw1, nw2), (wr0, wr1, wr2) = g.minus_D_w, w_ref.tolist()
+        gr0, gr1, gr2 = state.g_r.tolist()
+        tau_uav = (nw0 * (w0 - wr0) + gr0, nw1 * (w1 - wr1) + gr1, nw2 * (w2 - wr2) + gr2)
 
-        M_tr = -state.mass * skew(state.com_f)
-        phi_rate = rate_map_inverse(state.phi_f) @ state.w_f
-        d_Q_dphi = rate_map_derivative(state.phi_f, phi_rate) @ (g.D_phi * phi_error) + Q @ (g.D_phi * phi_rate)
-        w_ref_dot = -g.D * (g.D_w * w_tilde - M_tr.T @ v_tilde) + g.dq_sign * d_Q_dphi
+        # eq. (17): -D (D_w w~_f - M_tr^T v~_f) + s d/dt(fQ_g D_phi phi~_f), M_tr^T v~ = m (com x v~)
+        m = state.mass
+        (c0, c1, c2), (vt0, vt1, vt2) = state.com_f.tolist(), v_tilde
+        m0, m1, m2 = m * (c1 * vt2 - c2 * vt1), m * (c2 * vt0 - c0 * vt2), m * (c0 * vt1 - c1 * vt0)
+        (nd0, nd1, nd2), (dw0, dw1, dw2), (wt0, wt1, wt2) = g.minus_D, g.D_w, w_tilde
+        s = g.dq_sign
+        q0, q1, q2 = d_Q_D_phi_error
+        wd0 = nd0 * (dw0 * wt0 - m0) + s * q0
+        wd1 = nd1 * (dw1 * wt1 - m1) + s * q1
+        wd2 = nd2 * (dw2 * wt2 - m2) + s * q2
 
-        self.w_ref = w_ref + w_ref_dot * dt
-        if position_error @ position_error <= g.integral_radius * g.integral_radius:
-            self.position_integral = np.clip(
-                self.position_integral + position_error * dt, -g.integral_max, g.integral_max
-            )
-        return UavCommand(f_th=f_th, tau_uav=tau_uav, v_tilde=v_tilde, w_tilde=w_tilde, w_ref=w_ref)
+        if e0 * e0 + e1 * e1 + e2 * e2 <= g.integral_radius * g.integral_radius:
+            bound = g.integral_max
+            i0, i1, i2 = i0 + dt * e0, i1 + dt * e1, i2 + dt * e2
+            # np.clip(integral, -bound, bound), NaN passing through
+            i0 = -bound if i0 < -bound else (bound if i0 > bound else i0)
+            i1 = -bound if i1 < -bound else (bound if i1 > bound else i1)
+            i2 = -bound if i2 < -bound else (bound if i2 > bound else i2)
+            self.position_integral = np.array((i0, i1, i2))
+        # one allocation for the command's three vectors and the next w_f^ref = w_f^ref + w_ref_dot dT
+        packed = np.fromiter((*tau_uav, *v_tilde, *w_tilde, wr0 + dt * wd0, wr1 + dt * wd1, wr2 + dt * wd2), float, 12)
+        self.w_ref = packed[9:12]
+        return UavCommand(f_th, packed[0:3], packed[3:6], packed[6:9], w_ref)  # f_th, tau_uav, v_tilde, w_tilde, w_ref
+
+
+def _attitude_terms(alpha: float, beta: float, w_f: Vec3, D_phi_error: Vec3, D_phi: Vec3) -> tuple[Vec3, Vec3]:
+    """(Q D_phi phi~, d/dt(Q D_phi phi~)) for Q = fQ_g(phi_f), the terms of eqs. (17), (18).
+
+    The derivative is analytic: d/dt(Q) D_phi phi~ + Q D_phi Q^-1 w_f, with the Q, Q^-1 and
+    d/dt(Q) of :mod:`firmware_sim.rotations` written out (their zero entries dropped) and the
+    trigonometry shared.
+    """
+    ca, sa = math.cos(alpha), math.sin(alpha)
+    cb, sb = math.cos(beta), math.sin(beta)
+    k0, k1, k2 = D_phi_error
+    Q_k = (k0 - sb * k2, ca * k1 + sa * cb * k2, -sa * k1 + ca * cb * k2)  # Q D_phi phi~
+    w0, w1, w2 = w_f
+    tb = sb / cb
+    da, db = w0 + sa * tb * w1 + ca * tb * w2, ca * w1 - sa * w2  # Q^-1 w_f = d/dt phi_f
+    dg = sa / cb * w1 + ca / cb * w2
+    dQ_k = (
+        -cb * db * k2,
+        -sa * da * k1 + (ca * cb * da - sa * sb * db) * k2,
+        -ca * da * k1 + (-sa * cb * da - ca * sb * db) * k2,
+    )  # d/dt(Q) D_phi phi~
+    d0, d1, d2 = D_phi
+    h0, h1, h2 = d0 * da, d1 * db, d2 * dg
+    return Q_k, (
+        dQ_k[0] + (h0 - sb * h2),
+        dQ_k[1] + (ca * h1 + sa * cb * h2),
+        dQ_k[2] + (-sa * h1 + ca * cb * h2),
+    )
+
