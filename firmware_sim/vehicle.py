@@ -124,8 +124,8 @@ class Vehicle:
             return
         if self.credit_setpoints:
             gains = self.uav_controller.gains
-            before = z_spring_energy(gains, s.R_f, s.r_f - self._uav_setpoint)
-            after = z_spring_energy(gains, s.R_f, s.r_f - position)
+            before = z_spring_energy(gains, s.r_f - self._uav_setpoint)
+            after = z_spring_energy(gains, s.r_f - position)
             self.port_z.credit(after - before)
         self._uav_setpoint = np.array(position, dtype=float)
         self._uav_setpoint_values = self._uav_setpoint.tolist()

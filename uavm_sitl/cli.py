@@ -103,13 +103,19 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
     duration = scenario.duration_s if args.duration is None else args.duration
 
     with _progress(not args.no_progress and sys.stderr.isatty(), duration, scenario.name) as update:
-        result = run_scenario(scenario, params, duration_s=args.duration, progress=update)
+        result = run_scenario(scenario, params, duration_s=args.duration, progress=_announce_start(update, scenario.name, duration, out))
+    if result.series["t_s"].size == 0:
+        raise UavmError(f"the run stopped before it recorded anything: {result.stopped}")
     metrics = compute_metrics(scenario, result.series, result.wall_time_s)
     metrics["parameters_changed"] = params.changed()
+    metrics["stopped_early"] = result.stopped
     paths = write_outputs(out, scenario, result.series, metrics)
     print(json.dumps({k: metrics[k] for k in _SUMMARY_KEYS}, indent=2))
     for path in paths:
         print(f"wrote {path}")
+    if result.stopped is not None:
+        print(f"uavm-sitl: the run stopped early ({result.stopped}); what was recorded is saved", file=sys.stderr)
+        return 130 if result.stopped.startswith("interrupted") else EXIT_USAGE
     return 0
 
 
@@ -127,6 +133,21 @@ _SUMMARY_KEYS = (
     "max_port_energy_J",
     "converged",
 )
+
+
+def _announce_start(update: Any, name: str, duration: float, out: Path) -> Any:
+    """Wrap the progress callback so that the first step prints one 'running' line on stderr."""
+    started = False
+
+    def report(t: float) -> None:
+        nonlocal started
+        if not started:
+            started = True
+            print(f"uavm-sitl: running {name} for {duration:g} s of simulation into {out}", file=sys.stderr, flush=True)
+        if update is not None:
+            update(t)
+
+    return report
 
 
 def _check_writable(out: Path) -> None:

@@ -116,6 +116,8 @@ _REGISTRY: tuple[Param, ...] = (
     _f("UAV_DRP_Z", 0.5, 0.0, 100.0, "1/s", "D_r,p (z): position error gain, eq. (19)"),
     _f("UAV_DRI_XY", 0.1, 0.0, 100.0, "1/s^2", "D_r,i (x, y): integral position gain, eq. (19)"),
     _f("UAV_DRI_Z", 0.06, 0.0, 100.0, "1/s^2", "D_r,i (z): integral position gain, eq. (19)"),
+    _f("UAV_VEL_MAX_XY", 2.0, 0.01, 50.0, "m/s", "Bound on each horizontal component of D_r,p (r_f - r_f^des) in eq. (19): the approach speed"),
+    _f("UAV_VEL_MAX_Z", 1.5, 0.01, 50.0, "m/s", "Bound on the vertical component of D_r,p (r_f - r_f^des) in eq. (19): the climb and descent speed"),
     _f("UAV_INT_MAX", 20.0, 0.0, 1e3, "m*s", "Anti-windup bound on each component of the position-error integral of eq. (19)"),
     _f("UAV_INT_RADIUS", 1.0, 0.0, 1e3, "m", "The integral of eq. (19) accumulates only while the UAV is this close to its set-point (anti-windup)"),
     _i("UAV_DQ_SIGN", -1, -1, 1, "Sign of the d/dt(Q D_phi phi) term of eq. (17); -1 is consistent with eq. (18), +1 is the paper's literal text"),

@@ -37,7 +37,7 @@ def _rpy(series: dict[str, Array], prefix: str) -> Array:
 def compute_metrics(scenario: Scenario, series: dict[str, Array], wall_time_s: float) -> dict[str, Any]:
     """The keys of metrics.json (SI units); see the module docstring for ``converged``."""
     t = series["t_s"]
-    dt = float(t[1] - t[0]) if t.size > 1 else 0.0
+    dt = float(t[1] - t[0]) if t.size > 1 else 0.0  # a run stopped after its first step has no dt
     sim_time = float(t[-1] + dt)
     uav = _xyz(series, "uav_", "_m")
     uav_sp = _xyz(series, "uav_sp_", "_m")

@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from firmware_sim.control.uav import UavSetpoint
 from firmware_sim.model import UavmModel, load_model
 from firmware_sim.vehicle import StepRecord, Vehicle, VehicleSetpoint
-from uavm_sitl.errors import ScenarioError
+from uavm_sitl.errors import ScenarioError, SimulationError
 from uavm_sitl.params import ParamSet
 from uavm_sitl.scenarios import Scenario
 
@@ -68,6 +68,7 @@ class RunResult:
     params: ParamSet
     series: dict[str, Array]
     wall_time_s: float
+    stopped: str | None = None  # why the run ended early (Ctrl-C, divergence); None if it ran to the end
 
 
 def _row(record: StepRecord, setpoint: VehicleSetpoint, vehicle: Vehicle) -> list[float]:
@@ -116,6 +117,8 @@ def run_scenario(
     """Fly ``scenario`` for ``duration_s`` (default: the scenario's) and record every step.
 
     ``progress`` is called with the simulated time about every 0.1 s of simulation.
+    Ctrl-C or a diverging simulation end the run early: the steps recorded so far
+    are returned, with the reason in ``stopped``.
     """
     params = params.copy() if params is not None else ParamSet()
     duration = scenario.duration_s if duration_s is None else float(duration_s)
@@ -136,18 +139,25 @@ def run_scenario(
     started = time.perf_counter()
     setpoint = _vehicle_setpoint(scenario, 0.0)
     next_change = _next_change(scenario, 0.0)
-    for k in range(steps):
-        t = k * dt
-        if next_change is not None and t >= next_change - 1e-12:
-            setpoint = _vehicle_setpoint(scenario, t)
-            next_change = _next_change(scenario, t)
-        record = vehicle.step(setpoint)
-        table[k] = _row(record, setpoint, vehicle)
-        if progress is not None and k % report_every == 0:
-            progress(t)
+    done, stopped = 0, None
+    try:
+        for k in range(steps):
+            t = k * dt
+            if next_change is not None and t >= next_change - 1e-12:
+                setpoint = _vehicle_setpoint(scenario, t)
+                next_change = _next_change(scenario, t)
+            record = vehicle.step(setpoint)
+            table[k] = _row(record, setpoint, vehicle)
+            done = k + 1
+            if progress is not None and k % report_every == 0:
+                progress(t)
+    except KeyboardInterrupt:
+        stopped = f"interrupted at t = {done * dt:.3f} s"
+    except SimulationError as exc:
+        stopped = str(exc)
     wall = time.perf_counter() - started
-    series = {name: table[:, i].copy() for i, name in enumerate(COLUMNS)}
-    return RunResult(scenario=scenario, params=params, series=series, wall_time_s=wall)
+    series = {name: table[:done, i].copy() for i, name in enumerate(COLUMNS)}
+    return RunResult(scenario=scenario, params=params, series=series, wall_time_s=wall, stopped=stopped)
 
 
 def _vehicle_setpoint(scenario: Scenario, t: float) -> VehicleSetpoint:

@@ -49,6 +49,7 @@ class UavGains:
     D: Array  # 1/(kg*m^2)
     D_phi: Array  # 1/s
     D_rp: Array  # 1/s
+    velocity_max: Array  # m/s, bound on each component of D_rp e
     D_ri: Array  # 1/s^2
     integral_max: float  # m*s
     integral_radius: float  # m
@@ -62,6 +63,7 @@ class UavGains:
             D=np.array((p["UAV_D_X"], p["UAV_D_Y"], p["UAV_D_Z"])),
             D_phi=np.array((p["UAV_DPHI_RP"], p["UAV_DPHI_RP"], p["UAV_DPHI_YAW"])),
             D_rp=np.array((p["UAV_DRP_XY"], p["UAV_DRP_XY"], p["UAV_DRP_Z"])),
+            velocity_max=np.array((p["UAV_VEL_MAX_XY"], p["UAV_VEL_MAX_XY"], p["UAV_VEL_MAX_Z"])),
             D_ri=np.array((p["UAV_DRI_XY"], p["UAV_DRI_XY"], p["UAV_DRI_Z"])),
             integral_max=p["UAV_INT_MAX"],
             integral_radius=p["UAV_INT_RADIUS"],
@@ -103,12 +105,23 @@ class UavCommand:
     w_ref: Array  # rad/s, integral of eq. (17) used in this step
 
 
-def z_spring_energy(gains: UavGains, R_f: Array, position_error: Array) -> float:
-    """Energy (J) in the virtual body-z spring of eqs. (15), (19): (D_z / D_r,p,z) (^fR_g D_r,p e)_z^2 / 2."""
-    if gains.D_rp[2] <= 0.0:
+def z_spring_energy(gains: UavGains, position_error: Array) -> float:
+    """Energy (J) in the virtual z spring of eqs. (15), (19) for the world-z position error (m).
+
+    f = -D_z sat(D_r,p,z e_z) is a spring whose force saturates at D_z v_max: its
+    potential is D_z D_r,p e^2 / 2 inside the bound and grows linearly outside.
+    Exact in level flight (body z = world z), which is where set-points change.
+    """
+    k, v_max, e = gains.D_rp[2], gains.velocity_max[2], abs(float(position_error[2]))
+    if k <= 0.0:
         return 0.0
-    spring = float(np.dot(R_f[:, 2], gains.D_rp * position_error))
-    return 0.5 * gains.D_z / gains.D_rp[2] * spring * spring
+    knee = v_max / k
+    potential = 0.5 * k * e * e if e <= knee else v_max * e - 0.5 * v_max * knee
+    return gains.D_z * potential
+
+
+def _bound(x: float, limit: float) -> float:
+    return -limit if x < -limit else (limit if x > limit else x)
 
 
 @dataclass(frozen=True)
@@ -121,6 +134,7 @@ class _FloatGains:
     minus_D: Vec3  # -D
     D_phi: Vec3
     D_rp: Vec3
+    velocity_max: Vec3
     D_ri: Vec3
     integral_max: float
     integral_radius: float
@@ -138,6 +152,7 @@ class _FloatGains:
             minus_D=vec(-g.D),
             D_phi=vec(g.D_phi),
             D_rp=vec(g.D_rp),
+            velocity_max=vec(g.velocity_max),
             D_ri=vec(g.D_ri),
             integral_max=float(g.integral_max),
             integral_radius=float(g.integral_radius),
@@ -183,7 +198,8 @@ class UavController:
         # eq. (19): v~_f = v_f + ^fR_g D_r,p e + ^fR_g D_r,i int e, with ^fR_g x = R_f^T x
         (R00, R01, R02), (R10, R11, R12), (R20, R21, R22) = state.R_f.tolist()
         (kp0, kp1, kp2), (ki0, ki1, ki2) = g.D_rp, g.D_ri
-        a0, a1, a2 = kp0 * e0, kp1 * e1, kp2 * e2
+        u0, u1, u2 = g.velocity_max
+        a0, a1, a2 = _bound(kp0 * e0, u0), _bound(kp1 * e1, u1), _bound(kp2 * e2, u2)
         b0, b1, b2 = ki0 * i0, ki1 * i1, ki2 * i2
         v0, v1, v2 = state.v_f.tolist()
         v_tilde = (

@@ -105,10 +105,11 @@ def test_literal_po_reading_goes_negative_in_the_wall_task() -> None:
 
 
 def test_without_set_point_credit_the_pc_blocks_the_climb() -> None:
-    _, credited = _run("free-flight", 4.0)
-    _, blocked = _run("free-flight", 4.0, PO_SP_CREDIT=0)
-    assert blocked["pc_z_active_steps"] > 0 and credited["pc_z_active_steps"] == 0
-    assert blocked["final_uav_position_error_m"] > credited["final_uav_position_error_m"] + 2.0
+    credited, _ = _run("free-flight", 8.0)
+    blocked, m = _run("free-flight", 8.0, PO_SP_CREDIT=0)
+    assert m["pc_z_active_steps"] > 0 and credited.series["pc_z_active"].sum() == 0
+    # with the credit the UAV is near 10 m after 8 s; without it the PC holds it below half way
+    assert credited.series["uav_z_m"][-1] > 9.0 and blocked.series["uav_z_m"][-1] < 5.0
 
 
 def test_same_seed_same_trajectory() -> None:

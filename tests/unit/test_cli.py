@@ -65,3 +65,25 @@ def test_bench_reports_step_floor_ratio_and_rtf() -> None:
     result = json.loads(out.stdout)
     assert {"step_us", "floor_us", "ratio", "real_time_factor"} <= result.keys()
     assert result["step_us"] > result["floor_us"] > 0
+
+
+def test_ctrl_c_keeps_what_was_recorded(tmp_path: Path) -> None:
+    import signal
+
+    out_dir = tmp_path / "i"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "uavm_sitl.cli", "scenario", "springs", "--out", str(out_dir), "--no-progress"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    assert proc.stderr is not None
+    started = proc.stderr.readline()  # printed once the first step is recorded
+    assert "running springs" in started
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stderr
+    metrics = json.loads((out_dir / "metrics.json").read_text())
+    assert metrics["stopped_early"].startswith("interrupted")
+    series = np.load(out_dir / "timeseries.npz")
+    assert 0 < series["t_s"].size < 90_000
+    if series["t_s"].size > 1:
+        assert metrics["sim_time_s"] == pytest.approx(series["t_s"].size * 1e-3)

@@ -132,3 +132,46 @@ def test_springs_pull_back_to_the_anchor() -> None:
 def test_unknown_environment_is_refused() -> None:
     with pytest.raises(ScenarioError, match="unknown environment"):
         make_environment("lava", ParamSet(), np.zeros(3))
+
+
+def _reference_update(g: UavGains, s: UavState, sp: UavSetpoint, w_ref: np.ndarray, integral: np.ndarray):
+    """Eqs. (15)-(19) written with matrices, to check the float implementation against."""
+    from firmware_sim.rotations import rate_map, rate_map_derivative, rate_map_inverse, skew, wrap_angle
+
+    e = s.r_f - sp.position
+    v_tilde = s.v_f + s.R_f.T @ np.clip(g.D_rp * e, -g.velocity_max, g.velocity_max) + s.R_f.T @ (g.D_ri * integral)
+    phi_err = s.phi_f.copy()
+    phi_err[2] = wrap_angle(phi_err[2] - sp.yaw)
+    Q = rate_map(s.phi_f)
+    w_tilde = s.w_f + Q @ (g.D_phi * phi_err)
+    f_th = -g.D_z * v_tilde[2] + s.g_tz
+    tau = -g.D_w * (s.w_f - w_ref) + s.g_r
+    M_tr = -s.mass * skew(s.com_f)
+    phi_rate = rate_map_inverse(s.phi_f) @ s.w_f
+    d_term = rate_map_derivative(s.phi_f, phi_rate) @ (g.D_phi * phi_err) + Q @ (g.D_phi * phi_rate)
+    w_ref_dot = -g.D * (g.D_w * w_tilde - M_tr.T @ v_tilde) + g.dq_sign * d_term
+    return f_th, tau, v_tilde, w_tilde, w_ref + w_ref_dot * DT
+
+
+@given(st.integers(0, 2**32 - 1))
+@settings(max_examples=100, deadline=None)
+def test_uav_controller_matches_the_matrix_form_of_the_paper(seed: int) -> None:
+    from firmware_sim.rotations import matrix_from_rpy
+
+    rng = np.random.default_rng(seed)
+    phi = rng.uniform(-0.6, 0.6, 3)
+    state = UavState(
+        r_f=rng.normal(size=3) * 3, R_f=matrix_from_rpy(phi), phi_f=phi, v_f=rng.normal(size=3), w_f=rng.normal(size=3),
+        mass=51.4, com_f=rng.normal(size=3) * 0.1, g_tz=500.0, g_r=rng.normal(size=3),
+    )
+    setpoint = UavSetpoint(rng.normal(size=3) * 3, float(rng.uniform(-3, 3)))
+    gains = UavGains.from_params(ParamSet())
+    ctrl = UavController(gains)
+    ctrl.reset(state)
+    ctrl.w_ref = rng.normal(size=3)
+    ctrl.position_integral = rng.normal(size=3)
+    expected = _reference_update(gains, state, setpoint, ctrl.w_ref.copy(), ctrl.position_integral.copy())
+    cmd = ctrl.update(state, setpoint, DT)
+    assert cmd.f_th == pytest.approx(expected[0], rel=1e-12, abs=1e-9)
+    for got, want in zip((cmd.tau_uav, cmd.v_tilde, cmd.w_tilde, ctrl.w_ref), expected[1:]):
+        assert np.allclose(got, want, rtol=1e-12, atol=1e-9)
