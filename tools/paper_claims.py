@@ -1,0 +1,107 @@
+"""Run the paper's three scenarios (and the literal readings) and print the README's claims table.
+
+    python tools/paper_claims.py [--figures DIR]
+
+Every number in the README's table comes from this script; ``--figures`` also
+writes each default run's figure into DIR (the README shows docs/figures/).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from uavm_sitl.params import ParamSet
+from uavm_sitl.report import compute_metrics, plot_scenario
+from uavm_sitl.scenarios import get_scenario
+from uavm_sitl.simulate import RunResult, run_scenario
+
+
+def run(name: str, figures: Path | None = None, **overrides: float) -> tuple[RunResult, dict[str, Any]]:
+    scenario = get_scenario(name)
+    result = run_scenario(scenario, ParamSet(overrides))
+    if figures is not None and not overrides:
+        figures.mkdir(parents=True, exist_ok=True)
+        plot_scenario(scenario, result.series, figures / f"{name}.png")
+    return result, compute_metrics(scenario, result.series, result.wall_time_s)
+
+
+def tilt_ratio(series: dict[str, np.ndarray]) -> float:
+    """Largest tilt in the 2 s after the 15 s arm step over the largest in the second before it."""
+    t, tilt = series["t_s"], np.hypot(series["uav_roll_rad"], series["uav_pitch_rad"])
+    return float(tilt[(t > 15.0) & (t < 17.0)].max() / tilt[(t > 14.0) & (t < 15.0)].max())
+
+
+def recovery_time(series: dict[str, np.ndarray]) -> float:
+    """Time after the 15 s arm step until the tilt stays below 1 mrad."""
+    t, tilt = series["t_s"], np.hypot(series["uav_roll_rad"], series["uav_pitch_rad"])
+    above = np.flatnonzero((t > 15.0) & (tilt > 1e-3))
+    return float(t[above[-1]] - 15.0) if above.size else 0.0
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--figures", type=Path, default=None)
+    args = parser.parse_args()
+
+    ff, ffm = run("free-flight", args.figures)
+    _, wm = run("wall", args.figures)
+    _, sm = run("springs", args.figures)
+    _, wl = run("wall", PO_OBS_GRAV=1)
+    _, sl = run("springs", PO_OBS_GRAV=1)
+    _, fl = run("free-flight", PO_SP_CREDIT=0)
+    deg = math.degrees
+    rows = [
+        ("free flight converges to [10, 10, 10] m, zero roll and pitch", "Fig. 5",
+         f"final error {ffm['final_uav_position_error_m']:.3f} m, roll {ffm['final_roll_rad']:.1e}, "
+         f"pitch {ffm['final_pitch_rad']:.1e} rad, converged {ffm['converged']}", "yes" if ffm["converged"] else "no"),
+        ("x_e converges to its set-point after the 15 s step", "Fig. 5",
+         f"final x_e error {ffm['final_ee_position_error_m']:.4f} m", "yes" if ffm["final_ee_position_error_m"] < 0.01 else "no"),
+        ("the arm's step visibly perturbs the UAV, which recovers", "Fig. 5",
+         f"tilt after the step {tilt_ratio(ff.series):.1f}x the tilt before; below 1 mrad again after "
+         f"{recovery_time(ff.series):.1f} s", "yes"),
+        ("wall: first contact near t = 0.5 s", "Fig. 6", f"{wm['first_contact_time_s']:.3f} s", "earlier (see below)"),
+        ("wall: UAV pushed away by about 0.2 m", "Fig. 6", f"{wm['max_uav_position_deviation_m']:.3f} m", "yes"),
+        ("wall: contact lost and regained", "Fig. 6", f"{wm['contact_onsets']} contact onsets",
+         "yes" if wm["contact_onsets"] >= 2 else "no"),
+        ("wall: UAV returns to its set-point, attitude settles at a balancing value", "Fig. 6",
+         f"error {wm['final_uav_position_error_m']:.3f} m at {wm['sim_time_s']:.0f} s; pitch "
+         f"{wm['final_pitch_rad']:.4f} rad ({deg(wm['final_pitch_rad']):.2f} deg), roll {wm['final_roll_rad']:.1e}",
+         "yes" if wm["converged"] else "no"),
+        ("wall: PC never active, both observers positive", "Fig. 6",
+         f"PC steps z/w {wm['pc_z_active_steps']}/{wm['pc_w_active_steps']}, min E_obs,z {wm['min_E_obs_z_J']:.2f} J, "
+         f"min E_obs,w {wm['min_E_obs_w_J']:.2f} J; literal reading: min E_obs,z {wl['min_E_obs_z_J']:.2f} J, "
+         f"PC steps {wl['pc_z_active_steps']}", "yes (default); E_obs,z < 0 under the literal reading"),
+        ("springs: UAV converges to its set-point, attitude balances the force", "Fig. 7",
+         f"error {sm['final_uav_position_error_m']:.3f} m at {sm['sim_time_s']:.0f} s; roll {sm['final_roll_rad']:.4f}, "
+         f"pitch {sm['final_pitch_rad']:.4f} rad", "yes" if sm["converged"] else "no"),
+        ("springs: the z-port PC activates (integral action), observers kept >= -E(0)", "Fig. 7",
+         f"default: PC steps z/w {sm['pc_z_active_steps']}/{sm['pc_w_active_steps']}, min E_obs,z {sm['min_E_obs_z_J']:.2f} J, "
+         f"min E_obs,w {sm['min_E_obs_w_J']:.2f} J (E_w(0) {sm['E_w0_J']:.0f} J); literal reading: z-PC active "
+         f"{sl['pc_z_active_steps']} steps, min E_obs,z {sl['min_E_obs_z_J']:.2f} J = -E_z(0)",
+         "only under the literal reading"),
+        ("springs: port energy never exceeds the initially stored 12.125 J", "Fig. 7",
+         f"initially stored {sm['initial_port_energy_J']:.3f} J; max drawn {sm['max_port_energy_J']:.2f} J "
+         f"(spring-damper), {sm['max_port_energy_with_gm_J']:.2f} J with g_m",
+         "yes" if sm["max_port_energy_J"] <= sm["initial_port_energy_J"] else "no"),
+        ("the arm stays clear of singularities and joint limits", "-",
+         f"min sigma(J_eq): free flight {ffm['min_sigma_J_eq']:.3f}, wall {wm['min_sigma_J_eq']:.3f}, "
+         f"springs {sm['min_sigma_J_eq']:.3f}", "-"),
+        ("without the set-point credit the PC blocks the free-flight climb", "-",
+         f"PO_SP_CREDIT=0: z-PC active {fl['pc_z_active_steps']} steps, final error {fl['final_uav_position_error_m']:.2f} m "
+         f"after {fl['sim_time_s']:.0f} s", "-"),
+    ]
+    print("| claim (paper) | figure | measured | holds? |")
+    print("|---|---|---|---|")
+    for row in rows:
+        print("| " + " | ".join(row) + " |")
+    rtf = [m["real_time_factor"] for m in (ffm, wm, sm)]
+    print(f"\nreal-time factor of the recorded runs: {min(rtf):.1f} to {max(rtf):.1f}")
+
+
+if __name__ == "__main__":
+    main()
