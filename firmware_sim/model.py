@@ -30,8 +30,9 @@ DEFAULT_URDF = MODELS_DIR / "uavm.urdf"
 EE_FRAME = "tool"
 ARM_JOINTS = ("a1", "a2", "a3", "a4", "a5", "a6")
 # Start joint angles (rad) that realise x_e(0) = [0.3, 0, -0.75, 0, 0, 0] with the
-# shipped mount; chosen with the arm far from singularities (see models/README.md).
-NOMINAL_ARM_Q = np.deg2rad([161.0, -80.0, 102.0, 104.0, -11.0, 64.0])
+# shipped mount (tools/make_urdf.py); the IK branch from which the scenarios' paths stay
+# inside the joint limits and away from singular poses (a4 = 0).
+NOMINAL_ARM_Q = np.deg2rad([-77.6, -90.1, 76.7, 98.8, 4.3, -2.6])
 X_E_INITIAL = np.array([0.3, 0.0, -0.75, 0.0, 0.0, 0.0])
 
 

@@ -18,15 +18,19 @@ UAV_INERTIA = (1.46, 0.36, 1.46)
 
 # Arm mount on the fuselage: base pitched by MOUNT_PITCH, rolled by MOUNT_ROLL and
 # turned about its own axis by MOUNT_SPIN (R = Ry(pitch) Rx(roll) Rz(spin), in {f}).
-MOUNT_XYZ = (0.101, 0.030, -0.271)
-MOUNT_ROLL = math.radians(61.2)
-MOUNT_PITCH = math.radians(168.6)
-MOUNT_SPIN = math.radians(184.9)
+# Redesigned so that the three scenarios' end-effector paths relative to {f}
+# (x_e,x from -0.55 to 0.6 m, up to (0.55, 0.24, -0.86) in Task 2) stay inside the
+# joint limits with >= 10 deg margin and away from a4 = 0: the base hangs under the
+# fuselage, rolled ~141 deg so the shoulder sits left of and above the path.
+MOUNT_XYZ = (-0.0697, 0.0868, -0.1389)
+MOUNT_ROLL = -2.4559  # rad, -140.7 deg
+MOUNT_PITCH = -0.0190  # rad, -1.1 deg
+MOUNT_SPIN = 0.0892  # rad, 5.1 deg
 
 # Tool: a short rigid probe on the flange. {e} = flange * (R_tool, [0, 0, TOOL_LENGTH]).
 TOOL_LENGTH = 0.03
-TOOL_PITCH = math.radians(100.7)
-TOOL_YAW = math.radians(43.8)
+TOOL_PITCH = -1.8561  # rad, -106.4 deg
+TOOL_YAW = -2.3775  # rad, -136.2 deg
 TOOL_MASS = 0.2
 
 # KUKA LWR 4 kinematics (DH lengths 0.3105 / 0.4 / 0.39 / 0.078 m) and link masses and

@@ -7,7 +7,7 @@
   <link name="link_0">
     <inertial><origin xyz="0 0 0.048" rpy="0 0 0"/><mass value="1.21"/><inertia ixx="0.00213807" ixy="0" ixz="0" iyy="0.00213807" iyz="0" izz="0.002178"/></inertial>
   </link>
-  <joint name="mount" type="fixed"><parent link="fuselage"/><child link="link_0"/><origin xyz="0.101 0.03 -0.271" rpy="2.083470320 -0.273714641 -0.042754042"/></joint>
+  <joint name="mount" type="fixed"><parent link="fuselage"/><child link="link_0"/><origin xyz="-0.0697 0.0868 -0.1389" rpy="-2.456538621 0.037482666 -0.069050878"/></joint>
   <link name="link_1">
     <inertial><origin xyz="0 0 0.118" rpy="0 0 0"/><mass value="2.303"/><inertia ixx="0.0104157" ixy="0" ixz="0" iyy="0.0104157" iyz="0" izz="0.0041454"/></inertial>
   </link>
@@ -39,5 +39,5 @@
   <link name="tool">
     <inertial><origin xyz="0 0 0.0" rpy="0 0 0"/><mass value="0.2"/><inertia ixx="2.625e-05" ixy="0" ixz="0" iyy="2.625e-05" iyz="0" izz="2.25e-05"/></inertial>
   </link>
-  <joint name="tool_mount" type="fixed"><parent link="link_7"/><child link="tool"/><origin xyz="0 0 0.03" rpy="3.141592654 1.384046097 -2.377138441"/></joint>
+  <joint name="tool_mount" type="fixed"><parent link="link_7"/><child link="tool"/><origin xyz="0 0 0.03" rpy="3.141592654 -1.285492654 0.764092654"/></joint>
 </robot>

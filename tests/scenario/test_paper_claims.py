@@ -64,7 +64,6 @@ def test_free_flight_converges_and_recovers_from_the_arm_step(free_flight: tuple
     assert m["pc_z_active_steps"] == 0 and m["pc_w_active_steps"] == 0
 
 
-@pytest.mark.xfail(reason="known defect: the climb's transient swings the arm near a singular pose (issue 2 note)", strict=False)
 def test_free_flight_arm_stays_in_its_workspace(free_flight: tuple[RunResult, dict[str, Any]]) -> None:
     _assert_arm_stays_in_its_workspace(free_flight[0])
 
@@ -86,7 +85,6 @@ def test_wall_balancing_attitude_is_a_pitch(wall: tuple[RunResult, dict[str, Any
     assert abs(m["final_roll_rad"]) < 0.2 * m["final_pitch_rad"]
 
 
-@pytest.mark.xfail(reason="known defect: in Task 2 the arm reaches a6's limit and nears a4 = 0 (issue 2 note)", strict=False)
 def test_springs_arm_stays_in_its_workspace(springs: tuple[RunResult, dict[str, Any]]) -> None:
     _assert_arm_stays_in_its_workspace(springs[0])
 

@@ -43,3 +43,13 @@ def test_unreachable_pose_is_a_clear_error(uavm: UavmModel) -> None:
 def test_missing_urdf_is_a_model_error(tmp_path) -> None:
     with pytest.raises(ModelError, match="not found"):
         load_model(tmp_path / "none.urdf")
+
+
+def test_shipped_urdf_is_what_the_generator_writes(uavm: UavmModel) -> None:
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[2] / "tools" / "make_urdf.py"
+    generated = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, check=True).stdout
+    assert generated == uavm.urdf_path.read_text()
