@@ -25,3 +25,11 @@ class ModelError(UavmError):
 
 class SimulationError(UavmError):
     """The simulation left its valid domain (a non-finite state, a singular arm)."""
+
+
+class ProtocolError(UavmError, ValueError):
+    """A MAVLink message or dialect that cannot be encoded, decoded or honoured."""
+
+
+class UnknownModeError(ProtocolError):
+    """A PX4 custom mode (or DO_SET_MODE request) that names no supported mode."""
