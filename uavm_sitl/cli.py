@@ -62,8 +62,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _cmd_model(args: argparse.Namespace) -> int:
-    import numpy as np
-
     from firmware_sim.model import X_E_INITIAL, load_model, solve_arm_ik
 
     uavm = load_model()
@@ -75,7 +73,6 @@ def _cmd_model(args: argparse.Namespace) -> int:
     print("joint limits:")
     for name, lo, hi, q in zip(uavm.arm_joint_names, uavm.arm_lower, uavm.arm_upper, q_m):
         print(f"  {name}: [{math.degrees(lo):+7.1f}, {math.degrees(hi):+7.1f}] deg   at x_e(0): {math.degrees(q):+7.2f} deg")
-    del np
     return 0
 
 
