@@ -1,0 +1,14 @@
+"""The vehicle's MAVLink side: everything between the UDP sockets and :class:`~firmware_sim.vehicle.Vehicle`.
+
+One concept per module; :mod:`firmware_sim.node` wires them together.
+
+- :mod:`.clock`          simulation clock (the one clock) and wall-time pacing (``--speed``)
+- :mod:`.link`           one UDP MAVLink link: bound local port, learned peer, capped non-blocking input
+- :mod:`.home`           the geodetic home and local ENU <-> WGS-84 (flat earth)
+- :mod:`.autopilot`      armed state, PX4 mode and the validated UAV set-point
+- :mod:`.messages`       telemetry messages built from the vehicle state (NED/FRD at the edge)
+- :mod:`.telemetry`      per-link message scheduler in simulation time (SET_MESSAGE_INTERVAL)
+- :mod:`.commands`       COMMAND_LONG / COMMAND_INT -> COMMAND_ACK
+- :mod:`.params_service` the parameter protocol over the whole registry
+- :mod:`.live_params`    how a parameter change reaches the running controllers
+"""

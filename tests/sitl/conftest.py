@@ -1,0 +1,167 @@
+"""A real ``firmware-sim`` process on free loopback ports, and a pymavlink client on its GCS link.
+
+Every wait is bounded in simulation time (``time_boot_ms`` of the vehicle's own
+telemetry) plus a wall-clock safety net, never a bare sleep. The process is
+always killed in the fixture's finalizer.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import select
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from typing import Any
+
+import pytest
+from pymavlink import mavutil
+
+READY_TIMEOUT_S = 15.0  # wall: the process imports Pinocchio and builds the dialect
+WALL_SAFETY_S = 15.0  # wall: no single wait may exceed this, whatever the simulation does
+GCS_LOCAL_BASE, API_LOCAL_BASE, API_REMOTE_BASE = 18570, 14580, 14540
+
+
+def _port_free(port: int) -> bool:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        try:
+            s.bind(("0.0.0.0", port))
+        except OSError:
+            return False
+    return True
+
+
+def free_layout() -> tuple[int, int]:
+    """(instance, gcs_port) whose four UDP ports are all free."""
+    rng = random.Random(os.getpid() ^ time.monotonic_ns())
+    for _ in range(200):
+        instance = rng.randint(20, 250)
+        gcs_port = rng.randint(30000, 60000)
+        ports = (GCS_LOCAL_BASE + instance, API_LOCAL_BASE + instance, API_REMOTE_BASE + instance, gcs_port)
+        if all(_port_free(p) for p in ports):
+            return instance, gcs_port
+    raise RuntimeError("no free UDP port layout found")
+
+
+@dataclass
+class Sim:
+    """A running vehicle and a pymavlink client listening on its GCS link."""
+
+    proc: subprocess.Popen[str]
+    instance: int
+    gcs_port: int
+    mav: Any
+    ready_line: str
+    sim_ms: int = 0  # latest time_boot_ms seen
+    seen: list[Any] = field(default_factory=list)  # STATUSTEXTs received
+
+    @property
+    def sysid(self) -> int:
+        return self.instance + 1
+
+    @property
+    def vehicle_address(self) -> tuple[str, int]:
+        return ("127.0.0.1", GCS_LOCAL_BASE + self.instance)
+
+    def recv(self, wall_timeout: float = 1.0) -> Any | None:
+        msg = self.mav.recv_match(blocking=True, timeout=wall_timeout)
+        if msg is not None and hasattr(msg, "time_boot_ms") and msg.get_srcSystem() == self.sysid:
+            self.sim_ms = max(self.sim_ms, int(msg.time_boot_ms))
+        if msg is not None and msg.get_type() == "STATUSTEXT":
+            self.seen.append(msg)
+        return msg
+
+    def collect(self, sim_seconds: float, keep: Callable[[Any], bool] = lambda m: True) -> list[Any]:
+        """Every message kept by ``keep`` during the next ``sim_seconds`` of simulation time."""
+        out: list[Any] = []
+        first = self.recv()
+        if first is not None and keep(first):
+            out.append(first)
+        end_ms = self.sim_ms + sim_seconds * 1000.0
+        deadline = time.monotonic() + WALL_SAFETY_S
+        while self.sim_ms < end_ms:
+            assert time.monotonic() < deadline, f"simulation stalled at {self.sim_ms} ms"
+            msg = self.recv()
+            if msg is not None and msg.get_type() != "BAD_DATA" and keep(msg):
+                out.append(msg)
+        return out
+
+    def wait_for(self, kind: str, sim_seconds: float = 3.0, cond: Callable[[Any], bool] = lambda m: True) -> Any:
+        """The first ``kind`` message satisfying ``cond`` within ``sim_seconds`` of simulation time."""
+        start_ms: int | None = None
+        deadline = time.monotonic() + WALL_SAFETY_S
+        while time.monotonic() < deadline:
+            msg = self.recv()
+            if msg is not None and msg.get_type() == kind and cond(msg):
+                return msg
+            start_ms = self.sim_ms if start_ms is None else start_ms
+            if self.sim_ms > start_ms + sim_seconds * 1000.0:
+                break
+        raise AssertionError(f"no {kind} within {sim_seconds} s of simulation time (at {self.sim_ms} ms)")
+
+    def texts(self) -> list[str]:
+        """Every STATUSTEXT received so far."""
+        return [m.text for m in self.seen]
+
+    def command_long(self, command: int, *params: float, attempts: int = 1) -> Any:
+        """Send COMMAND_LONG (up to ``attempts`` times, 1 s of simulation time apart) and return its ACK."""
+        p = list(params) + [0.0] * (7 - len(params))
+        for attempt in range(attempts):
+            self.mav.mav.command_long_send(self.sysid, 1, command, attempt, *p)
+            try:
+                return self.wait_for("COMMAND_ACK", 1.0, lambda m: m.command == command)
+            except AssertionError:
+                if attempt == attempts - 1:
+                    raise
+        raise AssertionError("unreachable")
+
+
+def start_sim(*extra: str, speed: str = "10") -> Sim:
+    instance, gcs_port = free_layout()
+    mav = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs_port}", source_system=245, source_component=190)
+    cmd = [sys.executable, "-m", "firmware_sim.node", "--instance", str(instance), "--gcs-port", str(gcs_port),
+           "--speed", speed, *extra]  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    sim = Sim(proc, instance, gcs_port, mav, _ready_line(proc))
+    try:
+        sim.wait_for("HEARTBEAT")  # the udpin client learns the vehicle's address from it
+    except BaseException:
+        stop_sim(sim)
+        raise
+    return sim
+
+
+def _ready_line(proc: subprocess.Popen[str]) -> str:
+    assert proc.stdout is not None
+    deadline = time.monotonic() + READY_TIMEOUT_S
+    while time.monotonic() < deadline:
+        ready, _, _ = select.select([proc.stdout], [], [], 0.2)
+        if ready:
+            line = proc.stdout.readline()
+            if line.startswith("firmware-sim ready"):
+                return line.strip()
+            if not line and proc.poll() is not None:
+                break
+    proc.kill()
+    _, err = proc.communicate(timeout=5)
+    raise AssertionError(f"firmware-sim did not become ready: {err.strip()[-2000:]}")
+
+
+def stop_sim(sim: Sim) -> None:
+    if sim.proc.poll() is None:
+        sim.proc.kill()
+    sim.proc.communicate(timeout=10)
+    sim.mav.close()
+
+
+@pytest.fixture
+def sim() -> Iterator[Sim]:
+    s = start_sim()
+    try:
+        yield s
+    finally:
+        stop_sim(s)
