@@ -198,10 +198,6 @@ class ParamSet(Mapping[str, float]):
         """The values that differ from their defaults."""
         return {k: v for k, v in self._values.items() if v != PARAMETERS[k].default}
 
-    def control_dt(self) -> float:
-        """dT used by the PC formulas: PO_DT, or SIM_DT when PO_DT is 0."""
-        return self["PO_DT"] or self["SIM_DT"]
-
     # --- files -------------------------------------------------------------------
     def save(self, path: Path) -> None:
         """Write every value to a YAML mapping ``NAME: value``."""

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -25,6 +26,8 @@ Array = NDArray[np.float64]
 
 CONVERGENCE_WINDOW_S = 2.0
 
+Row = Callable[[Any, NDArray[np.float64], dict[str, NDArray[np.float64]], Scenario], None]
+
 
 def _xyz(series: dict[str, Array], prefix: str, suffix: str) -> Array:
     return np.column_stack([series[f"{prefix}{a}{suffix}"] for a in "xyz"])
@@ -32,6 +35,11 @@ def _xyz(series: dict[str, Array], prefix: str, suffix: str) -> Array:
 
 def _rpy(series: dict[str, Array], prefix: str) -> Array:
     return np.column_stack([series[f"{prefix}{a}_rad"] for a in ("roll", "pitch", "yaw")])
+
+
+def _ee_step_index(scenario: Scenario, t: Array) -> int:
+    """Row of the x_e^des step (the last row if the run ended before it)."""
+    return min(int(np.searchsorted(t, scenario.ee_step_time_s - 1e-9)), t.size - 1)
 
 
 def compute_metrics(scenario: Scenario, series: dict[str, Array], wall_time_s: float) -> dict[str, Any]:
@@ -53,7 +61,7 @@ def compute_metrics(scenario: Scenario, series: dict[str, Array], wall_time_s: f
     else:
         window = deviation
 
-    step_index = min(int(np.searchsorted(t, scenario.ee_step_time_s - 1e-9)), t.size - 1)
+    step_index = _ee_step_index(scenario, t)
     port_sd = series["port_energy_m_sd_J"]
     port_all = series["port_energy_m_J"]
     port_before = port_sd[step_index - 1] if step_index > 0 else 0.0
@@ -136,30 +144,33 @@ def plot_scenario(scenario: Scenario, series: dict[str, Array], path: Path) -> N
     plt.close(fig)
 
 
-def _uav_position(ax: Any, t: Array, s: dict[str, Array], sc: Scenario) -> None:
-    for a in "xyz":
-        ax.plot(t, s[f"uav_{a}_m"], label=f"$r_{{f,{a}}}$")
-        ax.plot(t, s[f"uav_sp_{a}_m"], "--", lw=0.8, color="gray")
-    ax.set_ylabel("UAV pos. [m]")
+def _position_row(prefix: str, symbol: str, frame: str, ylabel: str) -> Row:
+    """A row plotting ``{prefix}{x,y,z}_m`` (legend ``symbol_{frame,axis}``) with its dashed set-point."""
+
+    def row(ax: Any, t: Array, s: dict[str, Array], sc: Scenario) -> None:
+        for a in "xyz":
+            ax.plot(t, s[f"{prefix}{a}_m"], label=f"${symbol}_{{{frame},{a}}}$")
+            ax.plot(t, s[f"{prefix}sp_{a}_m"], "--", lw=0.8, color="gray")
+        ax.set_ylabel(ylabel)
+
+    return row
 
 
-def _uav_orientation(ax: Any, t: Array, s: dict[str, Array], sc: Scenario) -> None:
-    for a, g in (("roll", r"\alpha_f"), ("pitch", r"\beta_f"), ("yaw", r"\gamma_f")):
-        ax.plot(t, s[f"uav_{a}_rad"], label=f"${g}$")
-    ax.set_ylabel("UAV RPY [rad]")
+def _orientation_row(prefix: str, frame: str, ylabel: str) -> Row:
+    """A row plotting ``{prefix}{roll,pitch,yaw}_rad`` (legend alpha, beta, gamma with subscript ``frame``)."""
+
+    def row(ax: Any, t: Array, s: dict[str, Array], sc: Scenario) -> None:
+        for a, g in (("roll", "alpha"), ("pitch", "beta"), ("yaw", "gamma")):
+            ax.plot(t, s[f"{prefix}{a}_rad"], label=f"$\\{g}_{frame}$")
+        ax.set_ylabel(ylabel)
+
+    return row
 
 
-def _ee_position(ax: Any, t: Array, s: dict[str, Array], sc: Scenario) -> None:
-    for a in "xyz":
-        ax.plot(t, s[f"ee_{a}_m"], label=f"$x_{{e,{a}}}$")
-        ax.plot(t, s[f"ee_sp_{a}_m"], "--", lw=0.8, color="gray")
-    ax.set_ylabel("$x_e$ pos. [m]")
-
-
-def _ee_orientation(ax: Any, t: Array, s: dict[str, Array], sc: Scenario) -> None:
-    for a, g in (("roll", r"\alpha_e"), ("pitch", r"\beta_e"), ("yaw", r"\gamma_e")):
-        ax.plot(t, s[f"ee_{a}_rad"], label=f"${g}$")
-    ax.set_ylabel("$x_e$ RPY [rad]")
+_uav_position = _position_row("uav_", "r", "f", "UAV pos. [m]")
+_uav_orientation = _orientation_row("uav_", "f", "UAV RPY [rad]")
+_ee_position = _position_row("ee_", "x", "e", "$x_e$ pos. [m]")
+_ee_orientation = _orientation_row("ee_", "e", "$x_e$ RPY [rad]")
 
 
 def _force(ax: Any, t: Array, s: dict[str, Array], sc: Scenario) -> None:
@@ -188,8 +199,7 @@ def _observers(ax: Any, t: Array, s: dict[str, Array], sc: Scenario) -> None:
 def _port_energy(ax: Any, t: Array, s: dict[str, Array], sc: Scenario) -> None:
     ax.plot(t, s["port_energy_m_sd_J"], label=r"$\int \eta_m^T\xi_e$ (spring-damper)")
     ax.plot(t, s["port_energy_m_J"], lw=0.8, label="with $g_m$")
-    k = int(np.searchsorted(t, sc.ee_step_time_s - 1e-9))
-    ax.axhline(s["spring_energy_J"][k], ls="--", color="k", lw=0.8, label="initially stored")
+    ax.axhline(s["spring_energy_J"][_ee_step_index(sc, t)], ls="--", color="k", lw=0.8, label="initially stored")
     ax.set_ylabel("port energy [J]")
 
 

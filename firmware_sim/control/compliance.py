@@ -71,11 +71,5 @@ def pose_error(x_des: Array, x_e: Array) -> Array:
     return np.array(pose_error_values(_floats(x_des), _floats(x_e)))
 
 
-def spring_energy(K_p: Array, x_des: Array, x_e: Array) -> float:
-    """Energy (J) stored in the compliance spring for the given set-point and pose."""
-    error = pose_error(x_des, x_e)
-    return 0.5 * float(np.dot(error, K_p * error))
-
-
 def _floats(x: Array) -> list[float]:
     return x.tolist() if isinstance(x, np.ndarray) else [float(c) for c in x]
