@@ -61,6 +61,7 @@ class StepRecord:
     pc_w_active: bool
     contact_force: Array  # N, {g}, the environment's force on {e}
     ports: PortEnergies  # J, after this step (a snapshot)
+    eta_m: Array  # (N x3, N*m x3) compliance wrench on {e} in {f} (eq. 26, without g_m)
 
 
 class Vehicle:
@@ -179,6 +180,7 @@ class Vehicle:
             w.active,  # pc_w_active
             contact,  # contact_force
             self.ports.snapshot(),  # ports
+            arm.eta_m,
         )
         self.q, self.v = q, v
         self.step_count += 1

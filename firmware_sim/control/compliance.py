@@ -41,6 +41,7 @@ class ComplianceCommand:  # read-only by convention (not frozen: built every ste
     tau_m: Array  # N*m, joint torques sent to the arm
     tau_spring_damper: Array  # N*m, the spring-damper part alone (without g_m)
     spring_energy: float  # J, 1/2 e^T K_p e of the virtual spring
+    eta_m: Array  # (N x3, N*m x3), the spring-damper wrench T^T (K_p e - K_d xdot_e) on {e}, in {f}
 
 
 class ComplianceController:
@@ -54,10 +55,11 @@ class ComplianceController:
         error = np.array(pose_error_values(_floats(x_des), x_e.tolist()))
         K_p_error = gains.K_p * error
         wrench = K_p_error - gains.K_d * xdot_e
-        tau_spring_damper = wrench.dot(T).dot(J_eq)  # J_eq^T (T^T wrench)
+        eta_m = wrench.dot(T)  # T^T wrench: dual to the twist xi_e in {f}
+        tau_spring_damper = eta_m.dot(J_eq)  # J_eq^T eta_m
         tau_m = tau_spring_damper + g_m if gains.gravity_compensation else tau_spring_damper
         spring_energy = 0.5 * float(error.dot(K_p_error))  # 1/2 e^T K_p e
-        return ComplianceCommand(tau_m, tau_spring_damper, spring_energy)
+        return ComplianceCommand(tau_m, tau_spring_damper, spring_energy, eta_m)
 
 
 def pose_error_values(x_des: list[float], x_e: list[float]) -> list[float]:
