@@ -143,6 +143,18 @@ _REGISTRY: tuple[Param, ...] = (
     _f("ENV_WALL_D", 0.0, 0.0, 1e4, "N*s/m", "Wall damping while penetrated"),
     _f("ENV_SPRING_K", 1000.0, 0.0, 1e6, "N/m", "Stiffness of each of the x, y, z springs holding the end-effector (Task 2)"),
     _f("ENV_SPRING_D", 0.0, 0.0, 1e4, "N*s/m", "Damping of each of the Task 2 springs"),
+    # --- ground and landing gear ----------------------------------------------------
+    # --- autopilot: flight modes and failsafes (PX4's names and meanings) ------------
+    _f("MIS_TAKEOFF_ALT", 2.5, 0.5, 100.0, "m", "Takeoff altitude above home when the takeoff command gives none"),
+    _f("MPC_TKO_SPEED", 1.0, 0.1, 5.0, "m/s", "Climb speed of takeoff"),
+    _f("MPC_LAND_SPEED", 0.5, 0.1, 3.0, "m/s", "Descent speed of land and of the last stage of return"),
+    _f("RTL_RETURN_ALT", 5.0, 0.0, 100.0, "m", "Return: climb to at least this altitude above home before flying home"),
+    _f("COM_DISARM_LAND", 2.0, -1.0, 20.0, "s", "Disarm this long after landing is detected; -1 never"),
+    _f("COM_OF_LOSS_T", 1.0, 0.0, 60.0, "s", "Offboard set-point loss timeout (simulation time)"),
+    _i("COM_OBL_ACT", 1, 0, 2, "Action on offboard loss: 0 land, 1 hold, 2 return"),
+    _i("NAV_DLL_ACT", 0, 0, 3, "Action on GCS link loss: 0 disabled, 1 hold, 2 return, 3 land"),
+    _f("COM_DL_LOSS_T", 10.0, 1.0, 300.0, "s", "GCS link loss timeout: time without a GCS heartbeat (simulation time)"),
+    # --- missions --------------------------------------------------------------------
 )
 
 PARAMETERS: Mapping[str, Param] = {p.name: p for p in _REGISTRY}
