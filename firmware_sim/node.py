@@ -2,11 +2,14 @@
 
 One process, one loop, one clock (simulation time). Each iteration:
 
-1. steps the :class:`~firmware_sim.vehicle.Vehicle` by dT under the autopilot's set-point
-   (the step's record carries the state at the current simulation time);
+1. asks the :class:`~firmware_sim.flight.commander.Commander` for the step's set-point
+   and steps the :class:`~firmware_sim.vehicle.Vehicle` by dT under it (the step's
+   record carries the state at the current simulation time);
 2. reads at most a few datagrams per link and answers them (commands, parameters,
-   TIMESYNC, FTP NAK), so a flooding client cannot starve the simulation;
-3. sends the telemetry due at this simulation time on each link;
+   offboard and end-effector set-points, TIMESYNC, FTP NAK), so a flooding client
+   cannot starve the simulation;
+3. sends the commander's events as STATUSTEXT and the telemetry due at this
+   simulation time on each link;
 4. advances the clock and, at ``--speed X``, sleeps until the step is due on the wall clock.
 
 Links (PX4's layout for instance N, system id N+1, component 1): the GCS link
@@ -15,35 +18,41 @@ link listens on 14580+N and sends to 127.0.0.1:14540+N (``--api-port``); a peer
 that sends to a local port is answered at its own address. The process prints
 one readiness line on stdout; SIGINT/SIGTERM stop it cleanly with exit code 0.
 
-Scope (first slice of issue 3): ``--start hover`` only, armed in AUTO.LOITER
-holding the start position; no Zenoh, missions, offboard or signing yet.
+Refusals of streamed input (offboard and end-effector set-points have no ACK)
+are reported by STATUSTEXT, each distinct text at most once per
+:data:`REPEAT_TEXT_US` of simulation time so a bad stream cannot flood the links.
 """
 
 from __future__ import annotations
 
 import argparse
 import logging
+import math
 import signal
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from types import FrameType
 from typing import Any, NoReturn
 
 from firmware_sim.kinematics import Sensed
-from firmware_sim.mavlink.autopilot import Autopilot
+from firmware_sim.flight.commander import Commander
+from firmware_sim.flight.setpoint import EndEffectorLimits
 from firmware_sim.mavlink.clock import Pacer, SimClock, parse_speed
 from firmware_sim.mavlink.commands import CommandHandler
-from firmware_sim.mavlink.home import Home
+from firmware_sim.flight_log import PARAMS_FILE, FlightLog, LoggedInput, read_inputs, read_run
+from firmware_sim.mavlink.home import Home, parse_home
 from firmware_sim.mavlink.link import LinkConfig, MavlinkLink
 from firmware_sim.mavlink.messages import BUILDERS, DEFAULT_INTERVALS_US, TelemetrySource, statustext_messages
+from firmware_sim.mavlink.offboard import parse_local_ned
 from firmware_sim.mavlink.params_service import ParamsService
 from firmware_sim.mavlink.replies import answer_ftp, answer_timesync
 from firmware_sim.mavlink.telemetry import TelemetryScheduler
-from firmware_sim.model import load_model
+from firmware_sim.model import X_E_INITIAL, load_model
 from firmware_sim.vehicle import Vehicle
-from uavm_sitl.errors import SimulationError, UavmError
+from uavm_sitl.errors import ProtocolError, SimulationError, UavmError
 from uavm_sitl.params import ParamSet, parse_assignments
 from uavm_sitl.protocol.dialect import load_dialect
 
@@ -59,6 +68,8 @@ COMPONENT_ID = 1
 _d = load_dialect()
 _log = logging.getLogger("firmware_sim.node")
 _COMMANDS = frozenset({"COMMAND_LONG", "COMMAND_INT"})
+#: A refusal text is repeated at most once per this much simulation time (us).
+REPEAT_TEXT_US = 1_000_000
 
 
 @dataclass(frozen=True)
@@ -72,6 +83,11 @@ class NodeConfig:
     overrides: dict[str, str] = field(default_factory=dict)
     gcs_port: int = GCS_REMOTE_PORT
     api_port: int | None = None  # None: 14540 + instance
+    params_file: Path | None = None  # loaded before ``overrides``
+    home: Home = field(default_factory=Home)
+    log_dir: Path | None = None
+    replay_dir: Path | None = None  # inputs come from this log instead of the links
+    duration_s: float | None = None  # stop after this much simulation time
 
     @property
     def system_id(self) -> int:
@@ -92,21 +108,35 @@ class Node:
     def __init__(self, config: NodeConfig) -> None:
         self.config = config
         self.system_id = config.system_id
-        self.params = ParamSet(config.overrides)
-        self.vehicle = Vehicle(load_model(), self.params, environment=config.env)
+        self.params = load_params(config.params_file, config.overrides)
+        uavm = load_model()
+        self.vehicle = Vehicle(uavm, self.params, environment=config.env)
         self.clock = SimClock(self.vehicle.dt)
-        self.home = Home()
+        self.home = config.home
         self._sensed: Sensed = self.vehicle.sense()
-        self.autopilot = Autopilot(self._sensed, in_air=True)
+        self.commander = Commander(
+            self.params, EndEffectorLimits(uavm), self.vehicle.dt, self._sensed, X_E_INITIAL, X_E_INITIAL, landed=False
+        )
+        self._landed = False
         self.links: list[MavlinkLink] = []
         for link_config in config.link_configs():
             self.links.append(MavlinkLink(link_config, self.system_id, COMPONENT_ID))
         self._schedulers = {id(link): TelemetryScheduler(DEFAULT_INTERVALS_US, set(BUILDERS)) for link in self.links}
-        self._source = TelemetrySource(self._sensed, 0.0, self.clock, self.autopilot, self.home, self.system_id)
+        self._source = TelemetrySource(self._sensed, 0.0, self.clock, self.commander, self.home, self.system_id)
         self.params_service = ParamsService(self.params, self.vehicle, self.warn)
         self.commands = CommandHandler(self, self.warn)
         self._statustext_id = 0
+        self._last_text_us: dict[str, int] = {}
         self.stop_requested = False
+        self._links_by_name = {link.config.name: link for link in self.links}
+        self._replay = _Replay(read_inputs(config.replay_dir)) if config.replay_dir is not None else None
+        self.log = self._open_log(config) if config.log_dir is not None else None
+
+    def _open_log(self, config: NodeConfig) -> FlightLog:
+        run = {"start": config.start, "env": config.env, "home": [self.home.lat_deg, self.home.lon_deg, self.home.alt_amsl_m]}
+        model = self.vehicle.dynamics.model
+        assert config.log_dir is not None
+        return FlightLog(config.log_dir, self.params, run, model.nq, model.nv, self.vehicle.dt)
 
     # --- CommandHost -----------------------------------------------------------------
     def latest_sensed(self) -> Sensed:
@@ -130,11 +160,20 @@ class Node:
 
     # --- events ----------------------------------------------------------------------
     def warn(self, text: str) -> None:
-        """A STATUSTEXT warning on every link (and the log)."""
+        """A STATUSTEXT warning on every link (and the log); the same text at most once per REPEAT_TEXT_US."""
+        now = self.clock.time_us
+        last = self._last_text_us.get(text)
+        if last is not None and now - last < REPEAT_TEXT_US:
+            return
+        if len(self._last_text_us) > 256:  # bounded: a fuzzer can make many distinct texts
+            self._last_text_us.clear()
+        self._last_text_us[text] = now
         self.statustext(_d.MAV_SEVERITY_WARNING, text)
 
     def statustext(self, severity: int, text: str) -> None:
         _log.info("t=%.3f s: %s", self.clock.time_s, text)
+        if self.log is not None:
+            self.log.event(self.clock.time_s, text)
         self._statustext_id = self._statustext_id % 65535 + 1
         for link in self.links:
             for msg in statustext_messages(link.mav, severity, text, self._statustext_id):
@@ -152,31 +191,53 @@ class Node:
 
     def step(self) -> None:
         """One control step, its input and its telemetry; then the clock advances by dT."""
-        record = self.vehicle.step(self.autopilot.vehicle_setpoint())
-        self._sensed = record.sensed
-        self._source.sensed, self._source.time_s = record.sensed, record.t
-        for link in self.links:
-            for msg in link.poll():
-                self._dispatch(link, msg)
         now_us = self.clock.time_us
+        setpoint = self.commander.update(self._sensed, self._landed, now_us)
+        record = self.vehicle.step(setpoint)
+        self._sensed = record.sensed
+        source = self._source
+        source.sensed, source.time_s, source.record = record.sensed, record.t, record
+        self._read_inputs()
+        events = self.commander.events
+        while events:
+            self.statustext(*events.pop(0))
         for link in self.links:
             for msg_id in self._schedulers[id(link)].due(now_us):
                 link.mav.send(BUILDERS[msg_id](self._source, link.mav))
         self.params_service.pump()
+        if self.log is not None:
+            self.log.state(self.clock.steps, record.t, self.vehicle.q.tolist(), self.vehicle.v.tolist())
         self.clock.tick()
 
+    def _read_inputs(self) -> None:
+        """Handle this step's input: from the links, or from the replayed log (live input is then ignored)."""
+        if self._replay is not None:
+            for entry in self._replay.due(self.clock.steps):
+                link = self._links_by_name[entry.link]
+                for msg in link.decode_frames(entry.frame):
+                    self._dispatch(link, msg)
+            return
+        for link in self.links:
+            for msg in link.poll():
+                self._dispatch(link, msg)
+
     def run(self, pacer: Pacer) -> None:
-        """Step until :attr:`stop_requested`; raises SimulationError if the dynamics diverge."""
-        while not self.stop_requested:
+        """Step until :attr:`stop_requested` or the duration; raises SimulationError if the dynamics diverge."""
+        end_steps = None if self.config.duration_s is None else round(self.config.duration_s / self.clock.dt)
+        while not self.stop_requested and (end_steps is None or self.clock.steps < end_steps):
             self.step()
             pacer.wait(self.clock.time_s)
 
     def close(self) -> None:
         for link in self.links:
             link.close()
+        if self.log is not None:
+            self.log.close()
 
     # --- input -------------------------------------------------------------------------
     def _dispatch(self, link: MavlinkLink, msg: Any) -> None:
+        if self.log is not None:
+            self.log.input(self.clock.steps, link.config.name, bytes(msg.get_msgbuf()))
         try:
             self._handle(link, msg)
         except Exception:  # a handler bug must not take the vehicle down; it is logged loudly
@@ -188,10 +249,25 @@ class Node:
             self.commands.handle(link, msg)
         elif self.params_service.handle(link, msg):
             pass
+        elif kind == "SET_POSITION_TARGET_LOCAL_NED":
+            self._refusing(lambda: self.commander.offboard_setpoint(parse_local_ned(msg, self.commander.target)))
+        elif kind == "UAVM_EE_SETPOINT":
+            values = (msg.x, msg.y, msg.z, msg.roll, msg.pitch, msg.yaw)
+            self._refusing(lambda: self.commander.set_end_effector(values))
+        elif kind == "HEARTBEAT":
+            if msg.type == _d.MAV_TYPE_GCS:
+                self.commander.gcs_heartbeat()
         elif kind == "TIMESYNC":
             answer_timesync(link.mav, msg, self.clock.time_us * 1000)
         elif kind == "FILE_TRANSFER_PROTOCOL":
             answer_ftp(link.mav, msg)
+
+    def _refusing(self, apply: Callable[[], None]) -> None:
+        """Run ``apply``; a ProtocolError is told by STATUSTEXT (streamed set-points have no ACK)."""
+        try:
+            apply()
+        except ProtocolError as exc:
+            self.warn(str(exc))
 
 
 # --- command line ---------------------------------------------------------------------
@@ -208,7 +284,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--speed", default="1", help="simulation speed: a factor > 0 of real time, or 'max' (default 1)")
     p.add_argument("--start", choices=("hover",), default="hover", help="start state (hover: armed, AUTO.LOITER)")
     p.add_argument("--env", choices=("none", "wall", "springs"), default="none", help="environment (default none)")
+    p.add_argument("--params", type=Path, metavar="FILE", help="parameter file (YAML NAME: value), before --set")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a parameter (repeatable)")
+    p.add_argument("--home", type=parse_home, default=None, metavar="LAT,LON,ALT", help="geodetic home (deg, deg, m AMSL)")
+    p.add_argument("--log", type=Path, metavar="DIR", help="log parameters, inputs, state and events to DIR")
+    p.add_argument("--replay", type=Path, metavar="DIR", help="replay the inputs logged in DIR (live input is ignored)")
+    p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds of simulation time")
     p.add_argument("--gcs-port", type=int, default=GCS_REMOTE_PORT, help="remote port of the GCS link (default 14550)")
     p.add_argument("--api-port", type=int, default=None, help="remote port of the API link (default 14540+N)")
     return p
@@ -223,16 +304,54 @@ def config_from_args(argv: Sequence[str] | None) -> NodeConfig:
         if port is not None and not 1 <= port <= 65535:
             raise UavmError(f"{name} must be a UDP port 1..65535, got {port}")
     overrides = parse_assignments(args.set)
-    ParamSet(overrides)  # validate here, so a bad --set fails before anything binds
+    params_file, start, env, home = args.params, args.start, args.env, args.home or Home()
+    if args.replay is not None:
+        if overrides or params_file is not None:
+            raise UavmError("--replay takes the parameters of the log; --set and --params cannot change them")
+        run = read_run(args.replay)
+        params_file, start, env = args.replay / PARAMS_FILE, str(run.get("start")), str(run.get("env"))
+        home = Home(*run["home"]) if "home" in run else home
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
+        raise UavmError(f"--duration must be a positive number of seconds, got {args.duration}")
+    load_params(params_file, overrides)  # validate here, so a bad file or --set fails before anything binds
     return NodeConfig(
         instance=args.instance,
         speed=parse_speed(args.speed),
-        start=args.start,
-        env=args.env,
+        start=start,
+        env=env,
         overrides=overrides,
         gcs_port=args.gcs_port,
         api_port=args.api_port,
+        params_file=params_file,
+        home=home,
+        log_dir=args.log,
+        replay_dir=args.replay,
+        duration_s=args.duration,
     )
+
+
+def load_params(path: Path | None, overrides: dict[str, str]) -> ParamSet:
+    """Defaults, then the file at ``path`` (if any), then ``overrides``; ParameterError names the culprit."""
+    params = ParamSet()
+    if path is not None:
+        params.load(path)
+    params.update(overrides)
+    return params
+
+
+class _Replay:
+    """The logged inputs, handed out step by step."""
+
+    def __init__(self, entries: Iterator[LoggedInput]) -> None:
+        self._entries = list(entries)
+        self._next = 0
+
+    def due(self, step: int) -> list[LoggedInput]:
+        """The entries logged at ``step`` (the node asks for every step in order)."""
+        start = self._next
+        while self._next < len(self._entries) and self._entries[self._next].step <= step:
+            self._next += 1
+        return self._entries[start : self._next]
 
 
 def _install_signal_handlers(node: Node) -> None:

@@ -7,10 +7,15 @@ NaN: unset parameters arrive as NaN and every handler checks what it uses).
 ProtocolError, which is answered DENIED with a STATUSTEXT giving the reason.
 Unknown commands are answered UNSUPPORTED.
 
-Implemented: 176 DO_SET_MODE, 192 DO_REPOSITION, 246 PREFLIGHT_REBOOT_SHUTDOWN
-(always DENIED: a reboot is a process restart), 400 COMPONENT_ARM_DISARM,
+Implemented: 20 NAV_RETURN_TO_LAUNCH, 21 NAV_LAND, 22 NAV_TAKEOFF, 176 DO_SET_MODE,
+178 DO_CHANGE_SPEED, 192 DO_REPOSITION, 246 PREFLIGHT_REBOOT_SHUTDOWN (always
+DENIED: a reboot is a process restart), 400 COMPONENT_ARM_DISARM,
 510 GET_MESSAGE_INTERVAL, 511 SET_MESSAGE_INTERVAL, 512 REQUEST_MESSAGE,
 520 REQUEST_AUTOPILOT_CAPABILITIES.
+
+Positions follow PX4: COMMAND_LONG altitudes are AMSL, COMMAND_INT altitudes
+follow its frame; latitude/longitude NaN (or INT32_MAX in COMMAND_INT) keep the
+current position; yaw NaN keeps the current yaw.
 """
 
 from __future__ import annotations
@@ -20,8 +25,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
-from firmware_sim.kinematics import Sensed
-from firmware_sim.mavlink.autopilot import Autopilot, Target, checked_setpoint
+from firmware_sim.flight.commander import Commander
+from firmware_sim.flight.setpoint import Target, checked_setpoint
 from firmware_sim.mavlink.home import Home
 from firmware_sim.mavlink.link import MavlinkLink
 from firmware_sim.mavlink.messages import BUILDERS
@@ -64,10 +69,9 @@ class CommandHost(Protocol):
     """What the handlers need from the node."""
 
     system_id: int
-    autopilot: Autopilot
+    commander: Commander
     home: Home
 
-    def latest_sensed(self) -> Sensed: ...
     def now_us(self) -> int: ...
     def scheduler_of(self, link: MavlinkLink) -> TelemetryScheduler: ...
     def send_message(self, link: MavlinkLink, msg_id: int) -> bool: ...
@@ -93,7 +97,11 @@ class CommandHandler:
         self.host = host
         self._notify = notify
         self._handlers: dict[int, Handler] = {
+            _d.MAV_CMD_NAV_RETURN_TO_LAUNCH: self._return_to_launch,
+            _d.MAV_CMD_NAV_LAND: self._land,
+            _d.MAV_CMD_NAV_TAKEOFF: self._takeoff,
             _d.MAV_CMD_DO_SET_MODE: self._set_mode,
+            _d.MAV_CMD_DO_CHANGE_SPEED: self._change_speed,
             _d.MAV_CMD_DO_REPOSITION: self._reposition,
             _d.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: self._reboot,
             _d.MAV_CMD_COMPONENT_ARM_DISARM: self._arm_disarm,
@@ -124,8 +132,52 @@ class CommandHandler:
     # --- handlers ------------------------------------------------------------------
     def _set_mode(self, command: Command, link: MavlinkLink) -> Outcome:
         mode = mode_from_do_set_mode(command.param(1), command.param(2), command.param(3))
-        self.host.autopilot.set_mode(mode, self.host.latest_sensed())
+        self.host.commander.set_mode(mode)
         return Outcome(_d.MAV_RESULT_ACCEPTED)
+
+    def _takeoff(self, command: Command, link: MavlinkLink) -> Outcome:
+        """NAV_TAKEOFF: p4 yaw (rad NED, NaN keeps), p7 altitude (AMSL for COMMAND_LONG; NaN: MIS_TAKEOFF_ALT)."""
+        altitude = command.param(7)
+        up = None if math.isnan(altitude) else self._up_of(command, altitude)
+        self.host.commander.takeoff(up, self._yaw_or_none(command.param(4)))
+        return Outcome(_d.MAV_RESULT_ACCEPTED)
+
+    def _land(self, command: Command, link: MavlinkLink) -> Outcome:
+        """NAV_LAND: p4 yaw (rad NED, NaN keeps), p5/p6 lat/lon (NaN: here)."""
+        latlon = self._latlon(command)
+        east = north = None
+        if latlon is not None:
+            east, north, _ = self.host.home.enu_from_geodetic(latlon[0], latlon[1], self.host.home.alt_amsl_m)
+        self.host.commander.land(east, north, self._yaw_or_none(command.param(4)))
+        return Outcome(_d.MAV_RESULT_ACCEPTED)
+
+    def _return_to_launch(self, command: Command, link: MavlinkLink) -> Outcome:
+        self.host.commander.return_to_launch()
+        return Outcome(_d.MAV_RESULT_ACCEPTED)
+
+    def _change_speed(self, command: Command, link: MavlinkLink) -> Outcome:
+        """DO_CHANGE_SPEED: p1 speed type (0 air, 1 ground), p2 speed m/s (-1 default, -2 no change)."""
+        kind, speed = command.param(1), command.param(2)
+        if kind not in (0.0, 1.0) and not math.isnan(kind):
+            raise ProtocolError(f"speed type {kind!r} not supported (0 airspeed or 1 ground speed)")
+        if speed == -2.0:
+            return Outcome(_d.MAV_RESULT_ACCEPTED)
+        self.host.commander.change_speed(None if speed == -1.0 else speed)
+        return Outcome(_d.MAV_RESULT_ACCEPTED)
+
+    @staticmethod
+    def _yaw_or_none(yaw_ned: float) -> float | None:
+        if math.isnan(yaw_ned):
+            return None
+        if not math.isfinite(yaw_ned):
+            raise ProtocolError("yaw (param4) is not finite")
+        return frames.yaw_enu_from_ned(yaw_ned)
+
+    def _up_of(self, command: Command, altitude: float) -> float:
+        """Altitude above home (m) of a command's altitude field in its frame."""
+        if not math.isfinite(altitude):
+            raise ProtocolError("altitude (param7) is not finite")
+        return altitude - self.host.home.alt_amsl_m if self._altitude_is_amsl(command) else altitude
 
     def _arm_disarm(self, command: Command, link: MavlinkLink) -> Outcome:
         request = command.param(1)
@@ -133,23 +185,24 @@ class CommandHandler:
             raise ProtocolError(f"param1 must be 1 (arm) or 0 (disarm), got {request!r}")
         if request == 0.0 and command.param(2) == FORCE_DISARM_MAGIC:
             raise ProtocolError("force disarm refused: in the air, flight termination is not simulated")
-        self.host.autopilot.set_armed(request == 1.0)
+        if request == 1.0:
+            self.host.commander.arm()
+        else:
+            self.host.commander.disarm()
         return Outcome(_d.MAV_RESULT_ACCEPTED)
 
     def _reposition(self, command: Command, link: MavlinkLink) -> Outcome:
-        self.host.autopilot.reposition(self._reposition_target(command))
+        self.host.commander.reposition(self._reposition_target(command))
         return Outcome(_d.MAV_RESULT_ACCEPTED)
 
     def _reposition_target(self, command: Command) -> Target:
         """DO_REPOSITION's target: p4 yaw (rad, NED; NaN keeps), p5/p6 lat/lon, p7 altitude (frame)."""
-        current = self.host.autopilot.target
+        current = self.host.commander.target
         home = self.host.home
-        yaw_ned = command.param(4)
-        yaw = current.yaw if math.isnan(yaw_ned) else frames.yaw_enu_from_ned(yaw_ned)
+        yaw = self._yaw_or_none(command.param(4))
+        yaw = current.yaw if yaw is None else yaw
         altitude = command.param(7)
-        if not math.isfinite(altitude):
-            raise ProtocolError("altitude (param7) is not finite")
-        up = altitude - home.alt_amsl_m if self._altitude_is_amsl(command) else altitude
+        up = current.up if math.isnan(altitude) else self._up_of(command, altitude)
         latlon = self._latlon(command)
         if latlon is None:
             east, north = current.east, current.north
@@ -169,12 +222,14 @@ class CommandHandler:
 
     @staticmethod
     def _latlon(command: Command) -> tuple[float, float] | None:
-        """(lat, lon) in degrees, None for COMMAND_INT's INT32_MAX ("keep the current position")."""
+        """(lat, lon) in degrees; None for "keep the current position" (NaN, or COMMAND_INT's INT32_MAX / 0, 0)."""
         x, y = command.param(5), command.param(6)
         if command.frame is not None:
-            if x == INT32_MAX and y == INT32_MAX:
+            if (x == INT32_MAX and y == INT32_MAX) or (x == 0 and y == 0):
                 return None
             x, y = x * 1e-7, y * 1e-7
+        elif math.isnan(x) and math.isnan(y):
+            return None
         if not (math.isfinite(x) and math.isfinite(y)):
             raise ProtocolError("latitude/longitude not finite")
         if not (-90.0 <= x <= 90.0 and -180.0 <= y <= 180.0):

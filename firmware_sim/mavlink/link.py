@@ -88,11 +88,15 @@ class MavlinkLink:
                 break
             except OSError:  # e.g. ECONNREFUSED reported for an earlier send
                 continue
-            decoded = [m for m in self._decode(data) if self._addressed_to_us(m)]
+            decoded = self.decode_frames(data)
             if decoded:  # only a peer that talks to this vehicle becomes the remote
                 self.remote = (address[0], address[1])
                 messages.extend(decoded)
         return messages
+
+    def decode_frames(self, data: bytes) -> list[Any]:
+        """The valid messages addressed to us in ``data`` (one datagram's bytes), as :meth:`poll` keeps them."""
+        return [m for m in self._decode(data) if self._addressed_to_us(m)]
 
     def _addressed_to_us(self, msg: Any) -> bool:
         """Broadcast (target 0 or no target) or addressed to this system and component."""

@@ -18,10 +18,11 @@ from dataclasses import dataclass
 from typing import Any
 
 from firmware_sim.kinematics import Sensed
-from firmware_sim.mavlink.autopilot import Autopilot
+from firmware_sim.flight.commander import Commander
 from firmware_sim.mavlink.clock import SimClock
 from firmware_sim.mavlink.home import Home
 from firmware_sim.rotations import mat3_vec
+from firmware_sim.vehicle import StepRecord
 from uavm_sitl.protocol import frames
 from uavm_sitl.protocol.dialect import load_dialect
 from uavm_sitl.protocol.px4_modes import MAV_AUTOPILOT_PX4, MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED
@@ -56,14 +57,20 @@ FLIGHT_SW_VERSION = (0 << 24) | (1 << 16) | (0 << 8) | 0xFF  # 0.1.0, release (P
 
 @dataclass
 class TelemetrySource:
-    """What every builder reads: the latest sensed state and its simulation time, the autopilot, home."""
+    """What every builder reads: the latest step (state and its simulation time), the commander, home."""
 
     sensed: Sensed
     time_s: float  # s, simulation time of ``sensed``
     clock: SimClock
-    autopilot: Autopilot
+    commander: Commander
     home: Home
     system_id: int
+    record: StepRecord | None = None  # the latest control step (None before the first)
+
+    @property
+    def time_usec(self) -> int:
+        """``time_s`` in us."""
+        return round(self.time_s * 1e6)
 
     @property
     def time_boot_ms(self) -> int:
@@ -84,10 +91,10 @@ Builder = Callable[[TelemetrySource, Any], Any]
 
 def heartbeat(src: TelemetrySource, mav: Any) -> Any:
     """HEARTBEAT: helicopter, PX4, custom mode in PX4's encoding, armed bit when armed."""
-    base_mode = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (MAV_MODE_FLAG_SAFETY_ARMED if src.autopilot.armed else 0)
-    return mav.heartbeat_encode(
-        _d.MAV_TYPE_HELICOPTER, MAV_AUTOPILOT_PX4, base_mode, int(src.autopilot.mode), _d.MAV_STATE_ACTIVE
-    )
+    commander = src.commander
+    base_mode = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (MAV_MODE_FLAG_SAFETY_ARMED if commander.armed else 0)
+    state = _d.MAV_STATE_CRITICAL if commander.failsafes else _d.MAV_STATE_ACTIVE if commander.armed else _d.MAV_STATE_STANDBY
+    return mav.heartbeat_encode(_d.MAV_TYPE_HELICOPTER, MAV_AUTOPILOT_PX4, base_mode, int(commander.mode), state)
 
 
 def attitude(src: TelemetrySource, mav: Any) -> Any:
@@ -137,9 +144,19 @@ def sys_status(src: TelemetrySource, mav: Any) -> Any:
 
 
 def extended_sys_state(src: TelemetrySource, mav: Any) -> Any:
-    """EXTENDED_SYS_STATE: not a VTOL; in the air or on the ground."""
-    landed = _d.MAV_LANDED_STATE_IN_AIR if src.autopilot.in_air else _d.MAV_LANDED_STATE_ON_GROUND
-    return mav.extended_sys_state_encode(_d.MAV_VTOL_STATE_UNDEFINED, landed)
+    """EXTENDED_SYS_STATE: not a VTOL; on the ground, taking off, in the air or landing."""
+    return mav.extended_sys_state_encode(_d.MAV_VTOL_STATE_UNDEFINED, landed_state(src.commander))
+
+
+def landed_state(commander: Commander) -> int:
+    """MAV_LANDED_STATE of the commander's state."""
+    if commander.landed:
+        return _d.MAV_LANDED_STATE_ON_GROUND
+    if commander.taking_off:
+        return _d.MAV_LANDED_STATE_TAKEOFF
+    if commander.landing:
+        return _d.MAV_LANDED_STATE_LANDING
+    return _d.MAV_LANDED_STATE_IN_AIR
 
 
 def home_position(src: TelemetrySource, mav: Any) -> Any:
@@ -164,6 +181,47 @@ def autopilot_version(src: TelemetrySource, mav: Any) -> Any:
     )
 
 
+def gps_raw_int(src: TelemetrySource, mav: Any) -> Any:
+    """GPS_RAW_INT: a perfect 3-D fix at the UAV's position (degE7, mm), ground speed (cm/s), course (cdeg)."""
+    east, north, up = src.sensed.r_f.tolist()
+    g = src.home.geodetic_from_enu(east, north, up)
+    vx, vy, _ = src.velocity_ned()
+    course = round(math.degrees(math.atan2(vy, vx)) * 100.0) % 36000
+    return mav.gps_raw_int_encode(
+        src.time_usec, _d.GPS_FIX_TYPE_3D_FIX, round(g.lat_deg * 1e7), round(g.lon_deg * 1e7),
+        round(g.alt_amsl_m * 1e3), 70, 90, min(65534, round(math.hypot(vx, vy) * 100.0)), course, 16,
+        round(g.alt_amsl_m * 1e3), 300, 500, 100, 1000, 0,
+    )  # fmt: skip
+
+
+def altitude(src: TelemetrySource, mav: Any) -> Any:
+    """ALTITUDE (m): AMSL, local (up of {g}), above home, and above the ground (terrain and bottom clearance)."""
+    up = float(src.sensed.r_f[2])
+    amsl = src.home.alt_amsl_m + up
+    above_ground = up - src.commander.ground_up
+    return mav.altitude_encode(src.time_usec, amsl, amsl, up, up, above_ground, above_ground)
+
+
+def ee_state(src: TelemetrySource, mav: Any) -> Any:
+    """UAVM_EE_STATE: x_e and xdot_e in {f} (FLU), contact force in NED (N), contact flag."""
+    s = src.sensed
+    x, y, z, roll, pitch, yaw = s.x_e.tolist()
+    vx, vy, vz, droll, dpitch, dyaw = s.xdot_e.tolist()
+    force = src.record.contact_force.tolist() if src.record is not None else [0.0, 0.0, 0.0]
+    fn, fe, fd = frames.ned_from_enu(force)
+    contact = 1 if any(force) else 0
+    return mav.uavm_ee_state_encode(
+        src.time_boot_ms, x, y, z, roll, pitch, yaw, vx, vy, vz, droll, dpitch, dyaw, fn, fe, fd, contact
+    )
+
+
+def arm_joint_state(src: TelemetrySource, mav: Any) -> Any:
+    """UAVM_ARM_JOINT_STATE: q_m (rad), qdot_m (rad/s), commanded tau_m (N*m), joints a1-a6."""
+    s = src.sensed
+    torque = src.record.tau_m.tolist() if src.record is not None else [0.0] * 6
+    return mav.uavm_arm_joint_state_encode(src.time_boot_ms, s.q_m.tolist(), s.qdot_m.tolist(), torque)
+
+
 def _int16(value: float) -> int:
     return max(-32768, min(32767, round(value)))
 
@@ -179,6 +237,10 @@ BUILDERS: dict[int, Builder] = {
     _d.MAVLINK_MSG_ID_HOME_POSITION: home_position,
     _d.MAVLINK_MSG_ID_SYSTEM_TIME: system_time,
     _d.MAVLINK_MSG_ID_AUTOPILOT_VERSION: autopilot_version,
+    _d.MAVLINK_MSG_ID_GPS_RAW_INT: gps_raw_int,
+    _d.MAVLINK_MSG_ID_ALTITUDE: altitude,
+    _d.MAVLINK_MSG_ID_UAVM_EE_STATE: ee_state,
+    _d.MAVLINK_MSG_ID_UAVM_ARM_JOINT_STATE: arm_joint_state,
 }
 
 #: Default stream intervals (us of simulation time); messages absent here are sent on request only.
@@ -192,6 +254,10 @@ DEFAULT_INTERVALS_US: dict[int, int] = {
     _d.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 200_000,
     _d.MAVLINK_MSG_ID_HOME_POSITION: 2_000_000,
     _d.MAVLINK_MSG_ID_SYSTEM_TIME: 1_000_000,
+    _d.MAVLINK_MSG_ID_GPS_RAW_INT: 200_000,
+    _d.MAVLINK_MSG_ID_ALTITUDE: 100_000,
+    _d.MAVLINK_MSG_ID_UAVM_EE_STATE: 20_000,
+    _d.MAVLINK_MSG_ID_UAVM_ARM_JOINT_STATE: 100_000,
 }
 
 

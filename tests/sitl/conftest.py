@@ -13,6 +13,7 @@ import select
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -20,6 +21,11 @@ from typing import Any
 
 import pytest
 from pymavlink import mavutil
+
+from uavm_sitl.protocol.dialect import install_for_mavutil
+
+# The vehicle's own dialect (common.xml + UAVM_* messages), so clients decode UAVM_EE_STATE & co.
+mavutil.set_dialect(install_for_mavutil())
 
 READY_TIMEOUT_S = 15.0  # wall: the process imports Pinocchio and builds the dialect
 WALL_SAFETY_S = 15.0  # wall: no single wait may exceed this, whatever the simulation does
@@ -56,6 +62,7 @@ class Sim:
     gcs_port: int
     mav: Any
     ready_line: str
+    stderr_file: Any = None  # the process's stderr (a temporary file)
     sim_ms: int = 0  # latest time_boot_ms seen
     seen: list[Any] = field(default_factory=list)  # STATUSTEXTs received
 
@@ -103,9 +110,24 @@ class Sim:
                 break
         raise AssertionError(f"no {kind} within {sim_seconds} s of simulation time (at {self.sim_ms} ms)")
 
+    def stderr(self) -> str:
+        """What the process wrote to its stderr so far."""
+        self.stderr_file.seek(0)
+        return str(self.stderr_file.read())
+
     def texts(self) -> list[str]:
-        """Every STATUSTEXT received so far."""
-        return [m.text for m in self.seen]
+        """Every STATUSTEXT received so far, chunked ones (MAVLink 2 ``id`` != 0) joined in order."""
+        out: list[str] = []
+        chunks: dict[int, int] = {}  # id -> index in out
+        for m in self.seen:
+            ident = getattr(m, "id", 0)
+            if ident and ident in chunks:
+                out[chunks[ident]] += m.text
+                continue
+            if ident:
+                chunks[ident] = len(out)
+            out.append(m.text)
+        return out
 
     def command_long(self, command: int, *params: float, attempts: int = 1) -> Any:
         """Send COMMAND_LONG (up to ``attempts`` times, 1 s of simulation time apart) and return its ACK."""
@@ -125,8 +147,15 @@ def start_sim(*extra: str, speed: str = "10") -> Sim:
     mav = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs_port}", source_system=245, source_component=190)
     cmd = [sys.executable, "-m", "firmware_sim.node", "--instance", str(instance), "--gcs-port", str(gcs_port),
            "--speed", speed, *extra]  # fmt: skip
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    sim = Sim(proc, instance, gcs_port, mav, _ready_line(proc))
+    stderr = tempfile.TemporaryFile(mode="w+")  # a file, not a pipe: a long run must never block on its log
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=stderr, text=True)
+    try:
+        ready = _ready_line(proc, stderr)
+    except BaseException:
+        mav.close()
+        stderr.close()
+        raise
+    sim = Sim(proc, instance, gcs_port, mav, ready, stderr)
     try:
         sim.wait_for("HEARTBEAT")  # the udpin client learns the vehicle's address from it
     except BaseException:
@@ -135,7 +164,7 @@ def start_sim(*extra: str, speed: str = "10") -> Sim:
     return sim
 
 
-def _ready_line(proc: subprocess.Popen[str]) -> str:
+def _ready_line(proc: subprocess.Popen[str], stderr: Any) -> str:
     assert proc.stdout is not None
     deadline = time.monotonic() + READY_TIMEOUT_S
     while time.monotonic() < deadline:
@@ -147,14 +176,18 @@ def _ready_line(proc: subprocess.Popen[str]) -> str:
             if not line and proc.poll() is not None:
                 break
     proc.kill()
-    _, err = proc.communicate(timeout=5)
-    raise AssertionError(f"firmware-sim did not become ready: {err.strip()[-2000:]}")
+    proc.wait(timeout=5)
+    stderr.seek(0)
+    raise AssertionError(f"firmware-sim did not become ready: {stderr.read()[-2000:]}")
 
 
 def stop_sim(sim: Sim) -> None:
     if sim.proc.poll() is None:
         sim.proc.kill()
-    sim.proc.communicate(timeout=10)
+    sim.proc.wait(timeout=10)
+    if sim.proc.stdout is not None:
+        sim.proc.stdout.close()
+    sim.stderr_file.close()
     sim.mav.close()
 
 

@@ -146,8 +146,11 @@ def test_do_reposition_moves_the_vehicle(sim: Sim) -> None:
     target = (2.0, 1.0, -1.0)  # NED: north, east, down
     distances = [math.dist((p.x, p.y, p.z), target) for p in positions]
     assert distances[0] > 2.0 and distances[-1] < 0.1  # the paper's integral action overshoots, then settles
-    sim.mav.mav.command_int_send(sim.sysid, 1, frame, 192, 0, 0, -1, 0, 0, 0, lat, lon, float("nan"))
+    sim.mav.mav.command_int_send(sim.sysid, 1, frame, 192, 0, 0, -1, 0, 0, 0, lat, lon, float("inf"))
     assert sim.wait_for("COMMAND_ACK", cond=lambda m: m.command == 192).result == M.MAV_RESULT_DENIED
+    # NaN altitude keeps the current one (PX4), so the vehicle stays put
+    sim.mav.mav.command_int_send(sim.sysid, 1, frame, 192, 0, 0, -1, 0, 0, 0, lat, lon, float("nan"))
+    assert sim.wait_for("COMMAND_ACK", cond=lambda m: m.command == 192).result == M.MAV_RESULT_ACCEPTED
     sim.mav.mav.command_int_send(sim.sysid, 1, frame, 192, 0, 0, -1, 0, 0, 0, 95 * 10**7, lon, 1.0)
     assert sim.wait_for("COMMAND_ACK", cond=lambda m: m.command == 192).result == M.MAV_RESULT_DENIED
     hold = sim.collect(2.0, _from_vehicle(sim, "LOCAL_POSITION_NED"))[-1]
@@ -186,8 +189,7 @@ def test_sigterm_exits_zero() -> None:
         sim.collect(1.0)
         sim.proc.send_signal(signal.SIGTERM)
         assert sim.proc.wait(timeout=10) == 0
-        assert sim.proc.stderr is not None
-        err = sim.proc.stderr.read()
+        err = sim.stderr()
     finally:
         stop_sim(sim)
     assert "Traceback" not in err and "real-time factor" in err

@@ -1,0 +1,398 @@
+"""The commander: armed state, PX4 flight mode, failsafes, and the set-point of every control step.
+
+Above the paper's controllers sits what PX4 splits into commander (arming, modes,
+failsafes) and navigator / flight tasks (where to fly). :class:`Commander` is
+I/O-free: the node calls its command methods when MAVLink asks (they raise
+ProtocolError with the reason when refused, changing nothing), and
+:meth:`Commander.update` once per control step, which returns the
+:class:`~firmware_sim.vehicle.VehicleSetpoint` for that step. Every timeout is
+counted in simulation time (``now_us``), so a run at ``--speed max`` behaves like
+one at 1x.
+
+Modes (PX4's meanings):
+
+- ``AUTO.LOITER`` (hold) and ``POSCTL`` (no sticks, so a hold): hold where the
+  vehicle is; DO_REPOSITION flies to a new hold point.
+- ``AUTO.TAKEOFF``: climb to MIS_TAKEOFF_ALT (or the command's altitude), then hold.
+- ``AUTO.LAND``: land where the vehicle is (or at the command's point); disarm
+  COM_DISARM_LAND after touchdown.
+- ``AUTO.RTL``: climb to RTL_RETURN_ALT, fly home, land.
+- ``AUTO.MISSION``: fly the uploaded mission (:mod:`firmware_sim.flight.mission`).
+- ``OFFBOARD``: follow SET_POSITION_TARGET_LOCAL_NED; entered only while set-points
+  arrive, left for COM_OBL_ACT when none came for COM_OF_LOSS_T.
+
+Failsafes: offboard loss (above) and GCS link loss (NAV_DLL_ACT after COM_DL_LOSS_T
+without a GCS heartbeat, once a GCS has been heard, while armed and flying). Events
+worth telling the operator (mode changes by failsafe, contact, takeoff and
+landing) are queued in :attr:`Commander.events` as (severity, text) for STATUSTEXT.
+
+While landed the motors are off (the vehicle rests on its gear) and the arm holds
+its stowed pose; after takeoff it unfolds to the flight pose.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from firmware_sim.control.uav import UavSetpoint
+from firmware_sim.flight.setpoint import EndEffectorLimits, Target, checked_setpoint
+from firmware_sim.flight.tasks import FlyTo, Hold, Land, Pose, ReturnToLaunch, Takeoff, Task
+from firmware_sim.kinematics import Sensed
+from firmware_sim.vehicle import VehicleSetpoint
+from uavm_sitl.errors import ProtocolError
+from uavm_sitl.protocol.px4_modes import Px4Mode
+
+Array = NDArray[np.float64]
+
+# MAV_SEVERITY values (common.xml), kept here so the commander imports no MAVLink code.
+SEVERITY_CRITICAL = 2
+SEVERITY_WARNING = 4
+SEVERITY_NOTICE = 5
+SEVERITY_INFO = 6
+
+#: Failsafe actions of COM_OBL_ACT (0 land, 1 hold, 2 return) and NAV_DLL_ACT (1 hold, 2 return, 3 land).
+_OFFBOARD_LOSS_MODES = {0: Px4Mode.AUTO_LAND, 1: Px4Mode.AUTO_LOITER, 2: Px4Mode.AUTO_RTL}
+_GCS_LOSS_MODES = {1: Px4Mode.AUTO_LOITER, 2: Px4Mode.AUTO_RTL, 3: Px4Mode.AUTO_LAND}
+#: Default acceptance radius of DO_REPOSITION and return stages (m).
+ACCEPTANCE_RADIUS_M = 0.3
+_US = 1_000_000
+
+
+@dataclass(frozen=True)
+class OffboardSetpoint:
+    """One decoded SET_POSITION_TARGET_LOCAL_NED: a position target, or a velocity (ENU, m/s), and yaw."""
+
+    target: Target | None  # position set-point (validated)
+    velocity: tuple[float, float, float] | None = None  # ENU m/s when the position is ignored
+    yaw: float | None = None  # ENU rad; None keeps the current yaw
+
+
+@dataclass
+class _Offboard:
+    """Offboard input state: the latest set-point and when it arrived (us of simulation time)."""
+
+    last_us: int | None = None
+    setpoint: OffboardSetpoint | None = None
+
+
+@dataclass
+class _Failsafe:
+    """Which failsafes are active, so each is announced once and cleared when its cause ends."""
+
+    gcs_seen_us: int | None = None
+    gcs_lost: bool = False
+    offboard_lost: bool = False
+    names: list[str] = field(default_factory=list)
+
+
+class Commander:
+    """Armed flag, flight mode, tasks and failsafes; :meth:`update` gives each step's set-point."""
+
+    def __init__(
+        self,
+        params: Mapping[str, float],
+        ee_limits: EndEffectorLimits,
+        dt: float,
+        sensed: Sensed,
+        x_e_flight: Array,
+        x_e_stowed: Array,
+        landed: bool,
+        ground_up: float = 0.0,
+    ) -> None:
+        self.params = params
+        self.dt = dt
+        self.ee_limits = ee_limits
+        self.ground_up = ground_up
+        self.armed = not landed
+        self.landed = landed
+        self.mode = Px4Mode.AUTO_LOITER
+        self.events: list[tuple[int, str]] = []
+        self.cruise_speed: float | None = None  # DO_CHANGE_SPEED; None: the paper's set-point steps
+        self._x_e_flight = np.array(x_e_flight, dtype=float)
+        self._x_e_stowed = np.array(x_e_stowed, dtype=float)
+        self._x_e = self._x_e_stowed if landed else self._x_e_flight
+        self._pose = _pose_of(sensed, landed)
+        self._q_m = sensed.q_m
+        self._task: Task = Hold(self._here())
+        self._offboard = _Offboard()
+        self._failsafe = _Failsafe()
+        self._landed_since_us: int | None = 0 if landed else None
+        self._now_us = 0
+        self._last_target: Target | None = None
+        self._setpoint = self._build_setpoint(self._task.update(self._pose))
+
+    # --- queries ------------------------------------------------------------------
+    @property
+    def target(self) -> Target:
+        """The UAV set-point of the latest step."""
+        assert self._last_target is not None
+        return self._last_target
+
+    @property
+    def x_e_setpoint(self) -> Array:
+        """The end-effector set-point x_e^des in {f} (FLU, m, rad)."""
+        return self._x_e
+
+    @property
+    def taking_off(self) -> bool:
+        return isinstance(self._task, Takeoff) and not self._task.done
+
+    @property
+    def landing(self) -> bool:
+        task = self._task
+        return (isinstance(task, Land) and task.descending or isinstance(task, ReturnToLaunch) and task.landing) and not task.done
+
+    @property
+    def motors_on(self) -> bool:
+        """Armed and asked to fly: a landed vehicle in hold or after landing keeps its rotors idle."""
+        if not self.armed:
+            return False
+        if self.landed and isinstance(self._task, (Hold, Land, ReturnToLaunch)):
+            return False
+        return True
+
+    @property
+    def failsafes(self) -> tuple[str, ...]:
+        """Names of the active failsafes ("gcs link lost", "offboard lost")."""
+        names = []
+        if self._failsafe.gcs_lost:
+            names.append("gcs link lost")
+        if self._failsafe.offboard_lost:
+            names.append("offboard lost")
+        return tuple(names)
+
+    # --- the control step ------------------------------------------------------------
+    def update(self, sensed: Sensed, landed: bool, now_us: int) -> VehicleSetpoint:
+        """The set-point for the control step at ``now_us``, given the sensed state and the land detector."""
+        self._now_us = now_us
+        self._q_m = sensed.q_m
+        self._track_landing(landed, now_us)
+        self._pose = pose = _pose_of(sensed, landed)
+        self._check_offboard(now_us)
+        self._check_gcs_link(now_us)
+        target = self._task.update(pose)
+        self._after_task()
+        if target is not self._last_target or self._setpoint.x_e is not self._x_e:
+            self._setpoint = self._build_setpoint(target)
+        return self._setpoint
+
+    def _build_setpoint(self, target: Target) -> VehicleSetpoint:
+        self._last_target = target
+        position = np.array((target.east, target.north, target.up))
+        return VehicleSetpoint(UavSetpoint(position, target.yaw), self._x_e)
+
+    def _after_task(self) -> None:
+        task = self._task
+        if isinstance(task, Takeoff) and task.done:
+            self.events.append((SEVERITY_INFO, "Takeoff complete"))
+            self._x_e = self._x_e_flight
+            self.mode = Px4Mode.AUTO_LOITER
+            self._task = Hold(task.goal)
+
+    def _track_landing(self, landed: bool, now_us: int) -> None:
+        if landed and not self.landed:
+            self.events.append((SEVERITY_INFO, "Landing detected"))
+            self._landed_since_us = now_us
+            self._x_e = self._x_e_stowed
+        elif not landed and self.landed:
+            self.events.append((SEVERITY_INFO, "Takeoff detected"))
+            self._landed_since_us = None
+        self.landed = landed
+        disarm_after = self.params["COM_DISARM_LAND"]
+        since = self._landed_since_us
+        if self.armed and landed and since is not None and disarm_after >= 0 and not self.taking_off:
+            if now_us - since >= disarm_after * _US and not self.motors_on:
+                self.armed = False
+                self.events.append((SEVERITY_INFO, "Disarmed after landing"))
+
+    # --- arming --------------------------------------------------------------------
+    def arm(self) -> None:
+        if self.armed:
+            return
+        self.armed = True
+        self._landed_since_us = None  # auto-disarm counts from the next landing, not from arming
+        self._task = Hold(self._here())
+
+    def disarm(self) -> None:
+        if not self.armed:
+            return
+        if not self.landed:
+            raise ProtocolError("disarm refused: vehicle is in the air")
+        self.armed = False
+
+    # --- modes ---------------------------------------------------------------------
+    def set_mode(self, mode: Px4Mode) -> None:
+        """Switch to ``mode`` as DO_SET_MODE asks; ProtocolError when the mode cannot be entered now."""
+        if mode in (Px4Mode.AUTO_LOITER, Px4Mode.POSCTL):
+            self._enter(mode, Hold(self._here()))
+        elif mode == Px4Mode.AUTO_TAKEOFF:
+            self.takeoff(None, None)
+        elif mode == Px4Mode.AUTO_LAND:
+            self.land(None, None)
+        elif mode == Px4Mode.AUTO_RTL:
+            self.return_to_launch()
+        elif mode == Px4Mode.OFFBOARD:
+            self._enter_offboard()
+        elif mode == Px4Mode.AUTO_MISSION:
+            raise ProtocolError("AUTO.MISSION: no mission support in this build")
+        else:
+            raise ProtocolError(f"mode {mode.label} not supported")
+
+    def _enter(self, mode: Px4Mode, task: Task) -> None:
+        self.mode = mode
+        self._task = task
+        self._failsafe.offboard_lost = False if mode == Px4Mode.OFFBOARD else self._failsafe.offboard_lost
+
+    def takeoff(self, up: float | None, yaw: float | None) -> None:
+        """AUTO.TAKEOFF to ``up`` m above home (None: MIS_TAKEOFF_ALT) with ``yaw`` (ENU rad, None keeps)."""
+        if not self.armed:
+            raise ProtocolError("takeoff refused: disarmed (arm first)")
+        altitude = self.params["MIS_TAKEOFF_ALT"] + self.ground_up if up is None else up
+        here = self._here()
+        start = Target(here.east, here.north, here.up, here.yaw if yaw is None else yaw)
+        checked_setpoint(start.east, start.north, altitude, start.yaw)
+        if altitude <= self._pose.up + 0.1:
+            raise ProtocolError(f"takeoff refused: altitude {altitude:.1f} m is not above the vehicle ({self._pose.up:.1f} m)")
+        self._enter(Px4Mode.AUTO_TAKEOFF, Takeoff(start, altitude, self.params["MPC_TKO_SPEED"], self.dt))
+
+    def land(self, east: float | None, north: float | None, yaw: float | None = None) -> None:
+        """AUTO.LAND at (east, north) (None: here)."""
+        here = self._here()
+        if yaw is not None:
+            here = Target(here.east, here.north, here.up, yaw)
+        east = here.east if east is None else east
+        north = here.north if north is None else north
+        checked_setpoint(east, north, self.ground_up, here.yaw)
+        self._enter(Px4Mode.AUTO_LAND, Land(here, east, north, self.params["MPC_LAND_SPEED"], self.ground_up, self.dt))
+
+    def return_to_launch(self) -> None:
+        """AUTO.RTL: climb to RTL_RETURN_ALT, fly home, land."""
+        if self.landed and not self.armed:
+            raise ProtocolError("return refused: landed and disarmed")
+        return_up = self.ground_up + self.params["RTL_RETURN_ALT"]
+        task = ReturnToLaunch(
+            self._here(), return_up, self.params["MPC_LAND_SPEED"], self.ground_up, self.dt, ACCEPTANCE_RADIUS_M
+        )
+        self._enter(Px4Mode.AUTO_RTL, task)
+
+    def reposition(self, target: Target) -> None:
+        """DO_REPOSITION: fly to ``target`` (validated) and hold there, in AUTO.LOITER as PX4 does."""
+        if not self.armed:
+            raise ProtocolError("reposition refused: disarmed")
+        self._enter(Px4Mode.AUTO_LOITER, FlyTo(self.target, target, self.cruise_speed, self.dt, ACCEPTANCE_RADIUS_M))
+
+    def change_speed(self, speed: float | None) -> None:
+        """DO_CHANGE_SPEED: horizontal set-point speed (m/s), None for the paper's set-point steps."""
+        if speed is not None and not (math.isfinite(speed) and 0.0 < speed <= self.params["UAV_VEL_MAX_XY"]):
+            limit = self.params["UAV_VEL_MAX_XY"]
+            raise ProtocolError(f"speed {speed!r} m/s outside (0, {limit:g}] (UAV_VEL_MAX_XY)")
+        self.cruise_speed = speed
+        if isinstance(self._task, FlyTo) and not self._task.done:
+            self._task = FlyTo(self.target, self._task.goal, speed, self.dt, self._task.acceptance_radius)
+
+    def _here(self) -> Target:
+        """Hold point: the measured position and yaw (on the ground: where the vehicle stands)."""
+        p = self._pose
+        return checked_setpoint(p.east, p.north, p.up, p.yaw)
+
+    # --- end-effector ----------------------------------------------------------------
+    def set_end_effector(self, x_e: tuple[float, ...] | list[float]) -> None:
+        """x_e^des in {f} (FLU, m, rad): validated against reach, joint limits and singularities."""
+        if self.landed:
+            raise ProtocolError("end-effector set-point refused: landed (the arm is stowed)")
+        if np.array_equal(np.asarray(x_e, dtype=float), self._x_e):
+            return
+        self._x_e = self.ee_limits.check(x_e, self._q_m)
+        self._x_e_flight = self._x_e
+
+    # --- offboard --------------------------------------------------------------------
+    def offboard_setpoint(self, setpoint: OffboardSetpoint) -> None:
+        """A set-point streamed by the client; it drives the vehicle only in OFFBOARD."""
+        self._offboard.last_us = self._now_us
+        self._offboard.setpoint = setpoint
+        if self._failsafe.offboard_lost:
+            self._failsafe.offboard_lost = False
+            self.events.append((SEVERITY_INFO, "Offboard set-points received again"))
+        if self.mode == Px4Mode.OFFBOARD:
+            self._task = self._offboard_task(setpoint)
+
+    def _offboard_fresh(self) -> bool:
+        last = self._offboard.last_us
+        return last is not None and self._now_us - last <= self.params["COM_OF_LOSS_T"] * _US
+
+    def _enter_offboard(self) -> None:
+        if not self._offboard_fresh() or self._offboard.setpoint is None:
+            raise ProtocolError("offboard refused: no set-point stream (send SET_POSITION_TARGET_LOCAL_NED first)")
+        if not self.armed:
+            raise ProtocolError("offboard refused: disarmed")
+        self._enter(Px4Mode.OFFBOARD, self._offboard_task(self._offboard.setpoint))
+
+    def _offboard_task(self, setpoint: OffboardSetpoint) -> Task:
+        current = self._last_target or self._here()
+        yaw = current.yaw if setpoint.yaw is None else setpoint.yaw
+        if setpoint.target is not None:
+            t = setpoint.target
+            return Hold(Target(t.east, t.north, t.up, yaw))
+        assert setpoint.velocity is not None
+        return _VelocityTask(Target(current.east, current.north, current.up, yaw), setpoint.velocity, self.dt)
+
+    def _check_offboard(self, now_us: int) -> None:
+        if self.mode != Px4Mode.OFFBOARD or self._offboard_fresh():
+            return
+        action = int(self.params["COM_OBL_ACT"])
+        self._failsafe.offboard_lost = True
+        self._failsafe_to(_OFFBOARD_LOSS_MODES[action], "offboard set-points lost")
+
+    # --- GCS link ---------------------------------------------------------------------
+    def gcs_heartbeat(self) -> None:
+        """A GCS heartbeat arrived (at the current simulation time)."""
+        self._failsafe.gcs_seen_us = self._now_us
+        if self._failsafe.gcs_lost:
+            self._failsafe.gcs_lost = False
+            self.events.append((SEVERITY_INFO, "GCS link regained"))
+
+    def _check_gcs_link(self, now_us: int) -> None:
+        action = int(self.params["NAV_DLL_ACT"])
+        seen = self._failsafe.gcs_seen_us
+        if action == 0 or seen is None or self._failsafe.gcs_lost or not self.armed or self.landed:
+            return
+        if now_us - seen > self.params["COM_DL_LOSS_T"] * _US:
+            self._failsafe.gcs_lost = True
+            self._failsafe_to(_GCS_LOSS_MODES[action], "GCS link lost")
+
+    def _failsafe_to(self, mode: Px4Mode, cause: str) -> None:
+        self.events.append((SEVERITY_CRITICAL, f"Failsafe: {cause}, {mode.label}"))
+        if mode == Px4Mode.AUTO_LAND:
+            self.land(None, None)
+        elif mode == Px4Mode.AUTO_RTL:
+            self.return_to_launch()
+        else:
+            self._enter(mode, Hold(self._here()))
+
+
+class _VelocityTask:
+    """OFFBOARD with a velocity set-point: the position set-point moves at that velocity (ENU, m/s)."""
+
+    def __init__(self, start: Target, velocity: tuple[float, float, float], dt: float) -> None:
+        self._point = start
+        self._step = tuple(v * dt for v in velocity)
+        self.done = False
+
+    def update(self, pose: Pose) -> Target:
+        p, (de, dn, du) = self._point, self._step
+        candidate = Target(p.east + de, p.north + dn, p.up + du, p.yaw)
+        try:  # the set-point stops at the edge of the allowed box instead of leaving it
+            self._point = checked_setpoint(candidate.east, candidate.north, candidate.up, candidate.yaw)
+        except ProtocolError:
+            pass
+        return self._point
+
+
+def _pose_of(sensed: Sensed, landed: bool) -> Pose:
+    east, north, up = sensed.r_f.tolist()
+    return Pose(east, north, up, float(sensed.phi_f[2]), landed)

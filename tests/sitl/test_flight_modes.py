@@ -1,0 +1,174 @@
+"""Offboard, end-effector set-points, failsafes and exact replay, against a real ``firmware-sim``.
+
+Streams are paced by the vehicle's own ``time_boot_ms`` (a set-point every 50 ms
+of simulation time, as MAVSDK's 20 Hz), and every timing is read from it.
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+from pymavlink import mavutil
+
+from firmware_sim.flight_log import read_state
+from uavm_sitl.protocol.px4_modes import Px4Mode
+
+from .conftest import Sim, start_sim, stop_sim
+
+M = mavutil.mavlink
+POSITION_ONLY = 0b0000_1101_1111_1000  # 3576: velocity, acceleration and yaw rate ignored; position and yaw used
+
+
+def _mode(sim: Sim) -> Any:
+    return sim.wait_for("HEARTBEAT", cond=lambda m: m.get_srcSystem() == sim.sysid)
+
+
+def _stream_offboard(sim: Sim, ned: tuple[float, float, float], sim_seconds: float) -> list[Any]:
+    """Send a position set-point every 50 ms of simulation time for ``sim_seconds``; returns the heartbeats seen."""
+    heartbeats: list[Any] = []
+    next_ms = sim.sim_ms
+    end_ms = sim.sim_ms + sim_seconds * 1000
+    while sim.sim_ms < end_ms:
+        if sim.sim_ms >= next_ms:
+            sim.mav.mav.set_position_target_local_ned_send(
+                sim.sim_ms, sim.sysid, 1, M.MAV_FRAME_LOCAL_NED, POSITION_ONLY, *ned, 0, 0, 0, 0, 0, 0, 0.0, 0.0
+            )
+            next_ms += 50
+        msg = sim.recv()
+        if msg is not None and msg.get_type() == "HEARTBEAT" and msg.get_srcSystem() == sim.sysid:
+            heartbeats.append(msg)
+    return heartbeats
+
+
+def test_offboard_follows_setpoints_and_holds_when_they_stop() -> None:
+    sim = start_sim("--set", "COM_OF_LOSS_T=0.5")
+    try:
+        assert sim.command_long(M.MAV_CMD_DO_SET_MODE, 1, 6).result == M.MAV_RESULT_DENIED  # no stream yet
+        assert any("offboard refused" in t for t in sim.texts())
+        _stream_offboard(sim, (1.0, 0.5, -0.5), 0.3)
+        sim.mav.mav.command_long_send(sim.sysid, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, 6, 0, 0, 0, 0, 0)
+        heartbeats = _stream_offboard(sim, (1.0, 0.5, -0.5), 12.0)
+        assert heartbeats[-1].custom_mode == Px4Mode.OFFBOARD
+        here = sim.wait_for("LOCAL_POSITION_NED")
+        assert math.dist((here.x, here.y, here.z), (1.0, 0.5, -0.5)) < 0.15
+        last_setpoint_ms = sim.sim_ms
+        hold = sim.wait_for("HEARTBEAT", 2.0, lambda m: m.get_srcSystem() == sim.sysid and m.custom_mode != Px4Mode.OFFBOARD)
+        assert hold.custom_mode == Px4Mode.AUTO_LOITER
+        # heartbeats are 1 Hz: the switch happened within COM_OF_LOSS_T (+ one heartbeat period) of the last set-point
+        assert sim.sim_ms - last_setpoint_ms <= 500 + 1000 + 60
+        assert any("Failsafe: offboard set-points lost" in t for t in sim.texts())
+    finally:
+        stop_sim(sim)
+
+
+def test_offboard_refuses_bad_setpoints_and_keeps_the_last_good_one() -> None:
+    sim = start_sim("--set", "COM_OF_LOSS_T=5")
+    try:
+        _stream_offboard(sim, (0.5, 0.0, 0.0), 0.2)
+        assert sim.command_long(M.MAV_CMD_DO_SET_MODE, 1, 6).result == M.MAV_RESULT_ACCEPTED
+        for bad in ((math.nan, 0.0, 0.0), (0.0, math.inf, 0.0), (5000.0, 0.0, 0.0)):
+            sim.mav.mav.set_position_target_local_ned_send(
+                sim.sim_ms, sim.sysid, 1, M.MAV_FRAME_LOCAL_NED, POSITION_ONLY, *bad, 0, 0, 0, 0, 0, 0, 0.0, 0.0
+            )
+        sim.mav.mav.set_position_target_local_ned_send(
+            sim.sim_ms, sim.sysid, 1, M.MAV_FRAME_BODY_FRD, POSITION_ONLY, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0.0, 0.0
+        )
+        positions = sim.collect(20.0, lambda m: m.get_type() == "LOCAL_POSITION_NED")  # the integral overshoots first
+        assert all(math.isfinite(p.x) for p in positions)
+        assert math.dist((positions[-1].x, positions[-1].y, positions[-1].z), (0.5, 0.0, 0.0)) < 0.1
+        texts = sim.texts()
+        assert any("position is not finite" in t for t in texts)
+        assert any("from home" in t for t in texts)
+        assert any("frame 12 not supported" in t for t in texts)
+    finally:
+        stop_sim(sim)
+
+
+def _send_ee_setpoint(sim: Sim, x_e: tuple[float, ...]) -> None:
+    sim.mav.mav.uavm_ee_setpoint_send(sim.sysid, 1, sim.sim_ms, *x_e)
+
+
+def test_end_effector_setpoint_over_the_dialect_moves_the_arm(sim: Sim) -> None:
+    start = sim.wait_for("UAVM_EE_STATE")
+    assert abs(start.x - 0.3) < 0.01 and abs(start.z + 0.75) < 0.01  # X_E_INITIAL
+    _send_ee_setpoint(sim, (0.45, 0.05, -0.7, 0.0, 0.1, 0.0))
+    states = sim.collect(6.0, lambda m: m.get_type() == "UAVM_EE_STATE")
+    final = states[-1]
+    assert math.dist((final.x, final.y, final.z), (0.45, 0.05, -0.7)) < 0.02
+    assert abs(final.pitch - 0.1) < 0.02
+    joints = sim.wait_for("UAVM_ARM_JOINT_STATE")
+    assert len(joints.position) == 6 and all(math.isfinite(q) for q in joints.position)
+    for bad in ((math.nan, 0, -0.7, 0, 0, 0), (3.0, 0, 0, 0, 0, 0), (0.3, 0.5, -0.2, 0, 0, 0), (0.4, 0, -0.7, 0, 1.5, 0)):
+        _send_ee_setpoint(sim, bad)
+    after = sim.collect(3.0, lambda m: m.get_type() == "UAVM_EE_STATE")[-1]
+    assert math.dist((after.x, after.y, after.z), (0.45, 0.05, -0.7)) < 0.02  # unchanged by the refusals
+    texts = sim.texts()
+    assert any("x is not finite" in t for t in texts)
+    assert any("not reachable" in t for t in texts)
+    assert any("joint angles beyond their limits" in t for t in texts)
+    assert any("RPY singular" in t for t in texts)
+
+
+def test_gcs_link_loss_holds_and_recovers() -> None:
+    sim = start_sim("--set", "NAV_DLL_ACT=1", "--set", "COM_DL_LOSS_T=2")
+    try:
+        # no failsafe before a GCS was ever heard
+        sim.collect(3.0)
+        assert not any("Failsafe" in t for t in sim.texts())
+        sim.mav.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+        silent_from = sim.sim_ms
+        sim.wait_for("STATUSTEXT", 4.0, lambda m: "GCS link lost" in m.text)
+        assert 2000 <= sim.sim_ms - silent_from <= 2200  # COM_DL_LOSS_T after the last heartbeat (+ latency)
+        assert _mode(sim).system_status == M.MAV_STATE_CRITICAL
+        sim.mav.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+        sim.wait_for("STATUSTEXT", 2.0, lambda m: "GCS link regained" in m.text)
+        beat = sim.wait_for("HEARTBEAT", 2.0, lambda m: m.get_srcSystem() == sim.sysid)
+        assert beat.custom_mode == Px4Mode.AUTO_LOITER and beat.system_status == M.MAV_STATE_ACTIVE
+    finally:
+        stop_sim(sim)
+
+
+def test_change_speed_slows_the_approach(sim: Sim) -> None:
+    assert sim.command_long(M.MAV_CMD_DO_CHANGE_SPEED, 1, 0.5, -1).result == M.MAV_RESULT_ACCEPTED
+    assert sim.command_long(M.MAV_CMD_DO_CHANGE_SPEED, 1, 80.0, -1).result == M.MAV_RESULT_DENIED
+    assert sim.command_long(M.MAV_CMD_DO_CHANGE_SPEED, 1, math.nan, -1).result == M.MAV_RESULT_DENIED
+    home_amsl = 590.0
+    sim.mav.mav.command_long_send(sim.sysid, 1, M.MAV_CMD_DO_REPOSITION, 0, -1, 0, 0, math.nan, math.nan, math.nan,
+                                  home_amsl + 3.0)  # fmt: skip
+    assert sim.wait_for("COMMAND_ACK", cond=lambda m: m.command == M.MAV_CMD_DO_REPOSITION).result == 0
+    samples = sim.collect(8.0, lambda m: m.get_type() == "LOCAL_POSITION_NED")
+    peak_climb = max(-p.vz for p in samples)
+    assert 0.4 < peak_climb < 0.6  # the set-point climbs at 0.5 m/s; without the command the bound is 1.5 m/s
+
+
+def _run(*args: str) -> None:
+    result = subprocess.run([sys.executable, "-m", "firmware_sim.node", *args], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr[-2000:]
+
+
+def test_replay_reproduces_the_flight_bit_for_bit_at_every_speed(tmp_path: Path) -> None:
+    live = tmp_path / "live"
+    sim = start_sim("--log", str(live), "--duration", "4", speed="max")
+    try:
+        sim.collect(0.5)
+        _send_ee_setpoint(sim, (0.4, 0.0, -0.7, 0.0, 0.0, 0.0))
+        sim.mav.mav.command_long_send(sim.sysid, 1, M.MAV_CMD_DO_REPOSITION, 0, -1, 0, 0, math.nan, math.nan, math.nan, 591.0)
+        sim.mav.mav.param_set_send(sim.sysid, 1, b"EE_KD_T", 12.0, M.MAV_PARAM_TYPE_REAL32)
+        assert sim.proc.wait(timeout=60) == 0
+    finally:
+        stop_sim(sim)
+    live_header, live_states = read_state(live)
+    assert len(live_states) == 400 and live_header["every_steps"] == 10
+    inputs = (live / "inputs.jsonl").read_text().splitlines()
+    assert len(inputs) >= 3
+    reference = (live / "state.bin").read_bytes()
+    for speed in ("max", "10", "1"):
+        replayed = tmp_path / f"replay-{speed}"
+        _run("--replay", str(live), "--log", str(replayed), "--duration", "4", "--speed", speed,
+             "--instance", str(sim.instance), "--gcs-port", str(sim.gcs_port))  # fmt: skip
+        assert (replayed / "state.bin").read_bytes() == reference, f"replay at --speed {speed} differs"
+        assert (replayed / "inputs.jsonl").read_text().splitlines() == inputs
