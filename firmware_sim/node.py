@@ -38,7 +38,9 @@ from types import FrameType
 from typing import Any, NoReturn
 
 from firmware_sim.kinematics import Sensed
+from firmware_sim.battery import Battery
 from firmware_sim.flight.commander import Commander
+from firmware_sim.flight.events import InteractionEvents
 from firmware_sim.flight.setpoint import EndEffectorLimits
 from firmware_sim.mavlink.clock import Pacer, SimClock, parse_speed
 from firmware_sim.mavlink.commands import CommandHandler
@@ -118,11 +120,13 @@ class Node:
             self.params, EndEffectorLimits(uavm), self.vehicle.dt, self._sensed, X_E_INITIAL, X_E_INITIAL, landed=False
         )
         self._landed = False
+        self._interaction = InteractionEvents()
+        self.battery = Battery(self.params, uavm.total_mass * self.params["SIM_GRAVITY"])
         self.links: list[MavlinkLink] = []
         for link_config in config.link_configs():
             self.links.append(MavlinkLink(link_config, self.system_id, COMPONENT_ID))
         self._schedulers = {id(link): TelemetryScheduler(DEFAULT_INTERVALS_US, set(BUILDERS)) for link in self.links}
-        self._source = TelemetrySource(self._sensed, 0.0, self.clock, self.commander, self.home, self.system_id)
+        self._source = TelemetrySource(self._sensed, 0.0, self.clock, self.commander, self.home, self.system_id, self.battery)
         self.params_service = ParamsService(self.params, self.vehicle, self.warn)
         self.commands = CommandHandler(self, self.warn)
         self._statustext_id = 0
@@ -194,11 +198,14 @@ class Node:
         now_us = self.clock.time_us
         setpoint = self.commander.update(self._sensed, self._landed, now_us)
         record = self.vehicle.step(setpoint)
+        self.battery.update(self.commander.motors_on, record.f_th, self.clock.dt)
+        self.commander.battery(self.battery.remaining)
         self._sensed = record.sensed
         source = self._source
         source.sensed, source.time_s, source.record = record.sensed, record.t, record
         self._read_inputs()
         events = self.commander.events
+        events.extend(self._interaction.update(record))
         while events:
             self.statustext(*events.pop(0))
         for link in self.links:

@@ -144,6 +144,20 @@ _REGISTRY: tuple[Param, ...] = (
     _f("ENV_SPRING_K", 1000.0, 0.0, 1e6, "N/m", "Stiffness of each of the x, y, z springs holding the end-effector (Task 2)"),
     _f("ENV_SPRING_D", 0.0, 0.0, 1e4, "N*s/m", "Damping of each of the Task 2 springs"),
     # --- ground and landing gear ----------------------------------------------------
+    _f("SIM_HOVER_ALT", 3.0, 1.5, 1000.0, "m", "Hover start: height of {f} above the ground z = 0 of {g} (home is on the ground)"),
+    _f("GEAR_X", 0.30, 0.05, 2.0, "m", "Landing gear: skid ends at x = +-GEAR_X in {f} (forward/aft)"),
+    _f("GEAR_Y", 0.32, 0.05, 2.0, "m", "Landing gear: skids at y = +-GEAR_Y in {f} (the fuselage's half width)"),
+    _f("GEAR_H", 0.55, 0.5, 3.0, "m", "Landing gear: skid contact points GEAR_H below {f}; >= 0.5 keeps the stowed arm (0.443 m below {f}) off the ground"),
+    _f("GND_K_N", 5e4, 1e3, 1e6, "N/m", "Ground normal stiffness per gear contact point"),
+    _f("GND_D_N", 1000.0, 0.0, 1e4, "N*s/m", "Ground normal damping per gear contact point (acts only while penetrated, never pulls)"),
+    _f("GND_MU", 0.8, 0.0, 2.0, "", "Coulomb friction coefficient between gear and ground"),
+    _f("GND_K_T", 2e4, 0.0, 1e6, "N/m", "Tangential stick stiffness per gear contact point (regularised Coulomb friction)"),
+    _f("GND_D_T", 300.0, 0.0, 1e4, "N*s/m", "Tangential damping per gear contact point"),
+    _f("LNDMC_Z_VEL_MAX", 0.25, 0.01, 2.0, "m/s", "Land detector: largest vertical speed of the ground-contact state"),
+    _f("LNDMC_XY_VEL_MAX", 1.5, 0.01, 10.0, "m/s", "Land detector: largest horizontal speed of the ground-contact state"),
+    _f("LNDMC_ROT_MAX", 20.0, 1.0, 360.0, "deg/s", "Land detector: largest roll/pitch rate of the maybe-landed state (PX4's unit)"),
+    _f("LNDMC_TRIG_TIME", 1.0, 0.1, 10.0, "s", "Land detector: time through ground contact, maybe landed and landed (a third each)"),
+    _f("LNDMC_THR_RATIO", 0.9, 0.0, 1.0, "", "Land detector: maybe landed needs the thrust below this fraction of the hover thrust m g"),
     # --- autopilot: flight modes and failsafes (PX4's names and meanings) ------------
     _f("MIS_TAKEOFF_ALT", 2.5, 0.5, 100.0, "m", "Takeoff altitude above home when the takeoff command gives none"),
     _f("MPC_TKO_SPEED", 1.0, 0.1, 5.0, "m/s", "Climb speed of takeoff"),
@@ -154,7 +168,19 @@ _REGISTRY: tuple[Param, ...] = (
     _i("COM_OBL_ACT", 1, 0, 2, "Action on offboard loss: 0 land, 1 hold, 2 return"),
     _i("NAV_DLL_ACT", 0, 0, 3, "Action on GCS link loss: 0 disabled, 1 hold, 2 return, 3 land"),
     _f("COM_DL_LOSS_T", 10.0, 1.0, 300.0, "s", "GCS link loss timeout: time without a GCS heartbeat (simulation time)"),
+    # --- battery (a simple model, PX4's names where they exist) ------------------------
+    _i("BAT1_N_CELLS", 12, 1, 24, "Battery cells in series (open-circuit 3.5-4.2 V each, linear in charge)"),
+    _f("BAT1_CAPACITY", 44000.0, 100.0, 1e6, "mAh", "Battery capacity"),
+    _f("SIM_BAT_HOVER_W", 6000.0, 0.0, 1e5, "W", "Electrical power drawn at hover thrust m g; it scales with thrust^1.5 (momentum theory)"),
+    _f("SIM_BAT_IDLE_W", 50.0, 0.0, 1e4, "W", "Electrical power drawn with the motors off (avionics, arm)"),
+    _f("SIM_BAT_MIN_PCT", 50.0, 0.0, 100.0, "%", "The simulated battery never drains below this (as PX4's SITL battery); 0 lets it run empty"),
+    _f("BAT_LOW_THR", 0.15, 0.0, 0.5, "", "Remaining charge (fraction) that raises the low-battery warning"),
+    _f("BAT_CRIT_THR", 0.07, 0.0, 0.5, "", "Remaining charge (fraction) that triggers COM_LOW_BAT_ACT"),
+    _i("COM_LOW_BAT_ACT", 0, 0, 2, "Action at critical battery: 0 warning only, 1 return, 2 land"),
     # --- missions --------------------------------------------------------------------
+    _f("NAV_ACC_RAD", 0.3, 0.1, 100.0, "m", "Default acceptance radius of mission waypoints (3-D distance; PX4 checks horizontal and NAV_MC_ALT_RAD apart)"),
+    _f("MIS_XFER_RETRY", 0.5, 0.01, 10.0, "s", "Mission upload: request a missing item again after this long (simulation time; PX4 0.5 s)"),
+    _f("MIS_XFER_TMO", 5.0, 0.1, 120.0, "s", "Mission transfer: abort after this long without a message from the client (simulation time; PX4 5 s)"),
 )
 
 PARAMETERS: Mapping[str, Param] = {p.name: p for p in _REGISTRY}

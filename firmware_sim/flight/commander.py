@@ -21,8 +21,9 @@ Modes (PX4's meanings):
 - ``OFFBOARD``: follow SET_POSITION_TARGET_LOCAL_NED; entered only while set-points
   arrive, left for COM_OBL_ACT when none came for COM_OF_LOSS_T.
 
-Failsafes: offboard loss (above) and GCS link loss (NAV_DLL_ACT after COM_DL_LOSS_T
-without a GCS heartbeat, once a GCS has been heard, while armed and flying). Events
+Failsafes: offboard loss (above), GCS link loss (NAV_DLL_ACT after COM_DL_LOSS_T
+without a GCS heartbeat, once a GCS has been heard, while armed and flying) and
+battery (a warning at BAT_LOW_THR, COM_LOW_BAT_ACT at BAT_CRIT_THR). Events
 worth telling the operator (mode changes by failsafe, contact, takeoff and
 landing) are queued in :attr:`Commander.events` as (severity, text) for STATUSTEXT.
 
@@ -34,7 +35,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -58,6 +59,7 @@ SEVERITY_INFO = 6
 #: Failsafe actions of COM_OBL_ACT (0 land, 1 hold, 2 return) and NAV_DLL_ACT (1 hold, 2 return, 3 land).
 _OFFBOARD_LOSS_MODES = {0: Px4Mode.AUTO_LAND, 1: Px4Mode.AUTO_LOITER, 2: Px4Mode.AUTO_RTL}
 _GCS_LOSS_MODES = {1: Px4Mode.AUTO_LOITER, 2: Px4Mode.AUTO_RTL, 3: Px4Mode.AUTO_LAND}
+_BATTERY_MODES = {1: Px4Mode.AUTO_RTL, 2: Px4Mode.AUTO_LAND}
 #: Default acceptance radius of DO_REPOSITION and return stages (m).
 ACCEPTANCE_RADIUS_M = 0.3
 _US = 1_000_000
@@ -87,7 +89,8 @@ class _Failsafe:
     gcs_seen_us: int | None = None
     gcs_lost: bool = False
     offboard_lost: bool = False
-    names: list[str] = field(default_factory=list)
+    battery_low: bool = False
+    battery_critical: bool = False
 
 
 class Commander:
@@ -164,6 +167,8 @@ class Commander:
             names.append("gcs link lost")
         if self._failsafe.offboard_lost:
             names.append("offboard lost")
+        if self._failsafe.battery_critical:
+            names.append("battery critical")
         return tuple(names)
 
     # --- the control step ------------------------------------------------------------
@@ -347,6 +352,21 @@ class Commander:
         action = int(self.params["COM_OBL_ACT"])
         self._failsafe.offboard_lost = True
         self._failsafe_to(_OFFBOARD_LOSS_MODES[action], "offboard set-points lost")
+
+    # --- battery ----------------------------------------------------------------------
+    def battery(self, remaining: float) -> None:
+        """The battery's remaining charge (fraction), every step; a drained battery does not recover."""
+        failsafe = self._failsafe
+        if not failsafe.battery_low and remaining <= self.params["BAT_LOW_THR"]:
+            failsafe.battery_low = True
+            self.events.append((SEVERITY_WARNING, f"Low battery: {remaining:.0%} remaining"))
+        if not failsafe.battery_critical and remaining <= self.params["BAT_CRIT_THR"]:
+            failsafe.battery_critical = True
+            action = int(self.params["COM_LOW_BAT_ACT"])
+            if action == 0 or not self.armed or self.landed:
+                self.events.append((SEVERITY_CRITICAL, f"Critical battery: {remaining:.0%} remaining"))
+            else:
+                self._failsafe_to(_BATTERY_MODES[action], f"battery critical ({remaining:.0%})")
 
     # --- GCS link ---------------------------------------------------------------------
     def gcs_heartbeat(self) -> None:

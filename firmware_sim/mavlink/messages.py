@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from firmware_sim.kinematics import Sensed
+from firmware_sim.battery import Battery
 from firmware_sim.flight.commander import Commander
 from firmware_sim.mavlink.clock import SimClock
 from firmware_sim.mavlink.home import Home
@@ -45,6 +46,7 @@ SENSORS = (
     | _d.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
     | _d.MAV_SYS_STATUS_AHRS
     | _d.MAV_SYS_STATUS_PREARM_CHECK
+    | _d.MAV_SYS_STATUS_SENSOR_BATTERY
 )
 #: AUTOPILOT_VERSION.capabilities: MAVLink 2, COMMAND_INT, PX4-style byte-wise parameter values.
 CAPABILITIES = (
@@ -65,6 +67,7 @@ class TelemetrySource:
     commander: Commander
     home: Home
     system_id: int
+    battery: Battery
     record: StepRecord | None = None  # the latest control step (None before the first)
 
     @property
@@ -139,8 +142,29 @@ def global_position_int(src: TelemetrySource, mav: Any) -> Any:
 
 
 def sys_status(src: TelemetrySource, mav: Any) -> Any:
-    """SYS_STATUS: every simulated sensor present, enabled, healthy; battery unknown."""
-    return mav.sys_status_encode(SENSORS, SENSORS, SENSORS, 0, 0xFFFF, -1, -1, 0, 0, 0, 0, 0, 0)
+    """SYS_STATUS: every simulated sensor present, enabled, healthy; battery voltage (mV), current (cA), charge (%)."""
+    critical = "battery critical" in src.commander.failsafes
+    health = SENSORS & ~_d.MAV_SYS_STATUS_SENSOR_BATTERY if critical else SENSORS
+    b = src.battery.state()
+    return mav.sys_status_encode(
+        SENSORS, SENSORS, health, 0, round(b.voltage_v * 1000), round(b.current_a * 100), round(b.remaining * 100),
+        0, 0, 0, 0, 0, 0,
+    )  # fmt: skip
+
+
+def battery_status(src: TelemetrySource, mav: Any) -> Any:
+    """BATTERY_STATUS: one Li-ion pack, total voltage in cell 0 (mV), current (cA), consumed mAh and hJ, charge (%)."""
+    b = src.battery.state()
+    voltages = [min(round(b.voltage_v * 1000), 65534)] + [0xFFFF] * 9
+    charge = _d.MAV_BATTERY_CHARGE_STATE_OK
+    if b.remaining <= src.commander.params["BAT_CRIT_THR"]:
+        charge = _d.MAV_BATTERY_CHARGE_STATE_CRITICAL
+    elif b.remaining <= src.commander.params["BAT_LOW_THR"]:
+        charge = _d.MAV_BATTERY_CHARGE_STATE_LOW
+    return mav.battery_status_encode(
+        0, _d.MAV_BATTERY_FUNCTION_ALL, _d.MAV_BATTERY_TYPE_LION, 0x7FFF, voltages, round(b.current_a * 100),
+        round(b.consumed_mah), round(b.energy_j / 100.0), round(b.remaining * 100), round(b.time_remaining_s), charge,
+    )  # fmt: skip
 
 
 def extended_sys_state(src: TelemetrySource, mav: Any) -> Any:
@@ -239,6 +263,7 @@ BUILDERS: dict[int, Builder] = {
     _d.MAVLINK_MSG_ID_AUTOPILOT_VERSION: autopilot_version,
     _d.MAVLINK_MSG_ID_GPS_RAW_INT: gps_raw_int,
     _d.MAVLINK_MSG_ID_ALTITUDE: altitude,
+    _d.MAVLINK_MSG_ID_BATTERY_STATUS: battery_status,
     _d.MAVLINK_MSG_ID_UAVM_EE_STATE: ee_state,
     _d.MAVLINK_MSG_ID_UAVM_ARM_JOINT_STATE: arm_joint_state,
 }
@@ -256,6 +281,7 @@ DEFAULT_INTERVALS_US: dict[int, int] = {
     _d.MAVLINK_MSG_ID_SYSTEM_TIME: 1_000_000,
     _d.MAVLINK_MSG_ID_GPS_RAW_INT: 200_000,
     _d.MAVLINK_MSG_ID_ALTITUDE: 100_000,
+    _d.MAVLINK_MSG_ID_BATTERY_STATUS: 1_000_000,
     _d.MAVLINK_MSG_ID_UAVM_EE_STATE: 20_000,
     _d.MAVLINK_MSG_ID_UAVM_ARM_JOINT_STATE: 100_000,
 }
