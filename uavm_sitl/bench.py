@@ -81,3 +81,46 @@ def bench_core(steps: int = 3000, repeats: int = 5) -> dict[str, Any]:
         "steps": steps,
         "repeats": repeats,
     }
+
+
+def bench_vehicle(sim_seconds: float = 20.0, runs: int = 3) -> dict[str, Any]:
+    """Real-time factor of ``firmware-sim --speed max`` with its telemetry going to listening sockets.
+
+    Each run starts a fresh vehicle process for ``sim_seconds`` of simulation
+    time; the factor is the simulation time over the wall time of its loop, as
+    the process reports on exit. The median of ``runs`` is returned with each run.
+    """
+    factors = [_vehicle_run(sim_seconds) for _ in range(runs)]
+    return {"vehicle_real_time_factor": round(statistics.median(factors), 2), "vehicle_runs": factors,
+            "vehicle_sim_seconds": sim_seconds}  # fmt: skip
+
+
+def _vehicle_run(sim_seconds: float) -> float:
+    import re
+    import socket
+    import subprocess
+    import sys
+    import tempfile
+
+    from uavm_sitl.ports import free_layout
+
+    layout = free_layout()
+    listeners = []
+    for port in (layout.gcs_port, layout.api_remote):  # the ground tools' sockets, so every send is received
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
+        sock.bind(("127.0.0.1", port))
+        listeners.append(sock)
+    cmd = [sys.executable, "-m", "firmware_sim.node", *layout.args(), "--speed", "max", "--duration", str(sim_seconds)]
+    with tempfile.TemporaryFile(mode="w+") as err:
+        try:
+            result = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=err, timeout=600, check=False)
+        finally:
+            for sock in listeners:
+                sock.close()
+        err.seek(0)
+        log = err.read()
+    match = re.search(r"real-time factor ([0-9.]+)", log)
+    if result.returncode != 0 or match is None:
+        raise RuntimeError(f"firmware-sim failed (exit {result.returncode}): {log.strip()[-500:]}")
+    return float(match.group(1))

@@ -3,7 +3,7 @@
     uavm-sitl model                         the shipped URDF: path, mass, CoM, joint limits
     uavm-sitl params [--json]               the parameter registry with units and bounds
     uavm-sitl scenario NAME [--out DIR] [--duration S] [--set KEY=VALUE ...]
-    uavm-sitl bench [--json] [--steps N]
+    uavm-sitl bench [--json] [--steps N] [--vehicle [--vehicle-seconds S] [--vehicle-runs N]]
 
 User errors (unknown scenario or parameter, invalid value, unwritable output)
 print one line and exit with code 2; no stack trace.
@@ -46,6 +46,9 @@ def _build_parser() -> argparse.ArgumentParser:
     p_bench.add_argument("--json", action="store_true", help="print JSON with step_us, floor_us, ratio, real_time_factor")
     p_bench.add_argument("--steps", type=int, default=3000, help="steps per timing repeat (default 3000)")
     p_bench.add_argument("--repeats", type=int, default=5, help="repeats; the median is reported (default 5)")
+    p_bench.add_argument("--vehicle", action="store_true", help="also time firmware-sim --speed max (MAVLink + Zenoh)")
+    p_bench.add_argument("--vehicle-seconds", type=float, default=20.0, help="simulated seconds per vehicle run (default 20)")
+    p_bench.add_argument("--vehicle-runs", type=int, default=3, help="vehicle runs; the median is reported (default 3)")
     return parser
 
 
@@ -187,11 +190,15 @@ class _progress:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from uavm_sitl.bench import bench_core
+    from uavm_sitl.bench import bench_core, bench_vehicle
 
     if args.steps < 100 or args.repeats < 1:
         raise UavmError("--steps must be >= 100 and --repeats >= 1")
+    if args.vehicle and not (math.isfinite(args.vehicle_seconds) and args.vehicle_seconds >= 1 and args.vehicle_runs >= 1):
+        raise UavmError("--vehicle-seconds must be >= 1 and --vehicle-runs >= 1")
     result = bench_core(steps=args.steps, repeats=args.repeats)
+    if args.vehicle:
+        result |= bench_vehicle(args.vehicle_seconds, args.vehicle_runs)
     if args.json:
         print(json.dumps(result, indent=2))
     else:
@@ -199,6 +206,10 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         print(f"floor       {result['floor_us']:8.2f} us  (the bare Pinocchio calls the step makes)")
         print(f"ratio       {result['ratio']:8.2f}")
         print(f"real-time factor at {result['control_rate_hz']:.0f} Hz: {result['real_time_factor']:.1f}")
+        if args.vehicle:
+            runs = ", ".join(f"{f:.2f}" for f in result["vehicle_runs"])
+            print(f"firmware-sim --speed max (MAVLink + Zenoh): real-time factor {result['vehicle_real_time_factor']:.1f}"
+                  f"  (median of {runs})")
     return 0
 
 

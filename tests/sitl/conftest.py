@@ -7,10 +7,7 @@ always killed in the fixture's finalizer.
 
 from __future__ import annotations
 
-import os
-import random
 import select
-import socket
 import subprocess
 import sys
 import tempfile
@@ -22,6 +19,7 @@ from typing import Any
 import pytest
 from pymavlink import mavutil
 
+from uavm_sitl import ports
 from uavm_sitl.protocol.dialect import install_for_mavutil
 
 # The vehicle's own dialect (common.xml + UAVM_* messages), so clients decode UAVM_EE_STATE & co.
@@ -29,28 +27,13 @@ mavutil.set_dialect(install_for_mavutil())
 
 READY_TIMEOUT_S = 15.0  # wall: the process imports Pinocchio and builds the dialect
 WALL_SAFETY_S = 15.0  # wall: no single wait may exceed this, whatever the simulation does
-GCS_LOCAL_BASE, API_LOCAL_BASE, API_REMOTE_BASE = 18570, 14580, 14540
-
-
-def _port_free(port: int) -> bool:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        try:
-            s.bind(("0.0.0.0", port))
-        except OSError:
-            return False
-    return True
+GCS_LOCAL_BASE = ports.GCS_LOCAL_BASE
 
 
 def free_layout() -> tuple[int, int]:
     """(instance, gcs_port) whose four UDP ports are all free."""
-    rng = random.Random(os.getpid() ^ time.monotonic_ns())
-    for _ in range(200):
-        instance = rng.randint(20, 250)
-        gcs_port = rng.randint(30000, 60000)
-        ports = (GCS_LOCAL_BASE + instance, API_LOCAL_BASE + instance, API_REMOTE_BASE + instance, gcs_port)
-        if all(_port_free(p) for p in ports):
-            return instance, gcs_port
-    raise RuntimeError("no free UDP port layout found")
+    layout = ports.free_layout()
+    return layout.instance, layout.gcs_port
 
 
 @dataclass
