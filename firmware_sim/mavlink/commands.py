@@ -156,13 +156,13 @@ class CommandHandler:
         return Outcome(_d.MAV_RESULT_ACCEPTED)
 
     def _change_speed(self, command: Command, link: MavlinkLink) -> Outcome:
-        """DO_CHANGE_SPEED: p1 speed type (0 air, 1 ground), p2 speed m/s (-1 default, -2 no change)."""
+        """DO_CHANGE_SPEED: p1 speed type (0 air, 1 ground), p2 speed m/s (-1 no change, -2 the default)."""
         kind, speed = command.param(1), command.param(2)
         if kind not in (0.0, 1.0) and not math.isnan(kind):
             raise ProtocolError(f"speed type {kind!r} not supported (0 airspeed or 1 ground speed)")
-        if speed == -2.0:
+        if speed == -1.0:
             return Outcome(_d.MAV_RESULT_ACCEPTED)
-        self.host.commander.change_speed(None if speed == -1.0 else speed)
+        self.host.commander.change_speed(None if speed == -2.0 else speed)
         return Outcome(_d.MAV_RESULT_ACCEPTED)
 
     @staticmethod
