@@ -41,6 +41,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from firmware_sim.control.uav import UavSetpoint
+from firmware_sim.flight import mission
 from firmware_sim.flight.setpoint import EndEffectorLimits, Target, checked_setpoint
 from firmware_sim.flight.tasks import FlyTo, Hold, Land, Pose, ReturnToLaunch, Takeoff, Task
 from firmware_sim.kinematics import Sensed
@@ -60,8 +61,6 @@ SEVERITY_INFO = 6
 _OFFBOARD_LOSS_MODES = {0: Px4Mode.AUTO_LAND, 1: Px4Mode.AUTO_LOITER, 2: Px4Mode.AUTO_RTL}
 _GCS_LOSS_MODES = {1: Px4Mode.AUTO_LOITER, 2: Px4Mode.AUTO_RTL, 3: Px4Mode.AUTO_LAND}
 _BATTERY_MODES = {1: Px4Mode.AUTO_RTL, 2: Px4Mode.AUTO_LAND}
-#: Default acceptance radius of DO_REPOSITION and return stages (m).
-ACCEPTANCE_RADIUS_M = 0.3
 _US = 1_000_000
 
 
@@ -125,6 +124,9 @@ class Commander:
         self._offboard = _Offboard()
         self._failsafe = _Failsafe()
         self._landed_since_us: int | None = 0 if landed else None
+        self.executor = mission.MissionExecutor(mission.EMPTY_MISSION, params["NAV_ACC_RAD"])
+        self._directive: mission.Directive | None = None
+        self._mission_takeoff: Takeoff | None = None
         self._now_us = 0
         self._last_target: Target | None = None
         self._setpoint = self._build_setpoint(self._task.update(self._pose))
@@ -180,6 +182,8 @@ class Commander:
         self._pose = pose = _pose_of(sensed, landed)
         self._check_offboard(now_us)
         self._check_gcs_link(now_us)
+        if self.mode == Px4Mode.AUTO_MISSION:
+            self._fly_mission(sensed, pose, now_us)
         target = self._task.update(pose)
         self._after_task()
         if target is not self._last_target or self._setpoint.x_e is not self._x_e:
@@ -196,8 +200,9 @@ class Commander:
         if isinstance(task, Takeoff) and task.done:
             self.events.append((SEVERITY_INFO, "Takeoff complete"))
             self._x_e = self._x_e_flight
-            self.mode = Px4Mode.AUTO_LOITER
             self._task = Hold(task.goal)
+            if self.mode != Px4Mode.AUTO_MISSION:  # a mission goes on with its next item
+                self.mode = Px4Mode.AUTO_LOITER
 
     def _track_landing(self, landed: bool, now_us: int) -> None:
         if landed and not self.landed:
@@ -244,7 +249,7 @@ class Commander:
         elif mode == Px4Mode.OFFBOARD:
             self._enter_offboard()
         elif mode == Px4Mode.AUTO_MISSION:
-            raise ProtocolError("AUTO.MISSION: no mission support in this build")
+            self._enter_mission()
         else:
             raise ProtocolError(f"mode {mode.label} not supported")
 
@@ -263,7 +268,11 @@ class Commander:
         checked_setpoint(start.east, start.north, altitude, start.yaw)
         if altitude <= self._pose.up + 0.1:
             raise ProtocolError(f"takeoff refused: altitude {altitude:.1f} m is not above the vehicle ({self._pose.up:.1f} m)")
-        self._enter(Px4Mode.AUTO_TAKEOFF, Takeoff(start, altitude, self.params["MPC_TKO_SPEED"], self.dt))
+        self._enter(Px4Mode.AUTO_TAKEOFF, self._takeoff_task(start, altitude))
+
+    def _takeoff_task(self, start: Target, altitude: float) -> Takeoff:
+        self._x_e = self._x_e_stowed if self.landed else self._x_e
+        return Takeoff(start, altitude, self.params["MPC_TKO_SPEED"], self.dt)
 
     def land(self, east: float | None, north: float | None, yaw: float | None = None) -> None:
         """AUTO.LAND at (east, north) (None: here)."""
@@ -272,24 +281,28 @@ class Commander:
             here = Target(here.east, here.north, here.up, yaw)
         east = here.east if east is None else east
         north = here.north if north is None else north
+        self._enter(Px4Mode.AUTO_LAND, self._land_task(here, east, north))
+
+    def _land_task(self, here: Target, east: float, north: float) -> Land:
         checked_setpoint(east, north, self.ground_up, here.yaw)
-        self._enter(Px4Mode.AUTO_LAND, Land(here, east, north, self.params["MPC_LAND_SPEED"], self.ground_up, self.dt))
+        return Land(here, east, north, self.params["MPC_LAND_SPEED"], self.ground_up, self.dt)
 
     def return_to_launch(self) -> None:
         """AUTO.RTL: climb to RTL_RETURN_ALT, fly home, land."""
         if self.landed and not self.armed:
             raise ProtocolError("return refused: landed and disarmed")
+        self._enter(Px4Mode.AUTO_RTL, self._return_task())
+
+    def _return_task(self) -> ReturnToLaunch:
         return_up = self.ground_up + self.params["RTL_RETURN_ALT"]
-        task = ReturnToLaunch(
-            self._here(), return_up, self.params["MPC_LAND_SPEED"], self.ground_up, self.dt, ACCEPTANCE_RADIUS_M
-        )
-        self._enter(Px4Mode.AUTO_RTL, task)
+        radius = self.params["NAV_ACC_RAD"]
+        return ReturnToLaunch(self._here(), return_up, self.params["MPC_LAND_SPEED"], self.ground_up, self.dt, radius)
 
     def reposition(self, target: Target) -> None:
         """DO_REPOSITION: fly to ``target`` (validated) and hold there, in AUTO.LOITER as PX4 does."""
         if not self.armed:
             raise ProtocolError("reposition refused: disarmed")
-        self._enter(Px4Mode.AUTO_LOITER, FlyTo(self.target, target, self.cruise_speed, self.dt, ACCEPTANCE_RADIUS_M))
+        self._enter(Px4Mode.AUTO_LOITER, FlyTo(self.target, target, self.cruise_speed, self.dt, self.params["NAV_ACC_RAD"]))
 
     def change_speed(self, speed: float | None) -> None:
         """DO_CHANGE_SPEED: horizontal set-point speed (m/s), None for the paper's set-point steps."""
@@ -304,6 +317,72 @@ class Commander:
         """Hold point: the measured position and yaw (on the ground: where the vehicle stands)."""
         p = self._pose
         return checked_setpoint(p.east, p.north, p.up, p.yaw)
+
+    # --- missions ----------------------------------------------------------------------
+    def load_mission(self, uploaded: mission.Mission) -> None:
+        """A validated upload replaces the mission; refused while flying one (PX4 allows it; here it is safer)."""
+        if self.mode == Px4Mode.AUTO_MISSION and not self.executor.finished:
+            raise ProtocolError("mission upload refused: a mission is running (switch to hold first)")
+        self.executor = mission.MissionExecutor(uploaded, self.params["NAV_ACC_RAD"], uploaded.start_seq)
+        self._directive = None
+
+    def mission_status(self) -> tuple[int, int, bool, bool, int]:
+        """(count, current seq, finished, in AUTO.MISSION, last reached seq or -1), for MISSION_CURRENT."""
+        ex = self.executor
+        return (ex.mission.count, ex.current_seq, ex.finished, self.mode == Px4Mode.AUTO_MISSION, ex.last_reached)
+
+    def set_mission_current(self, seq: int) -> None:
+        """MISSION_SET_CURRENT / DO_SET_MISSION_CURRENT; ProtocolError when out of range."""
+        try:
+            self.executor.set_current(seq)
+        except ValueError as exc:
+            raise ProtocolError(str(exc)) from None
+        self._directive = None
+
+    def _enter_mission(self) -> None:
+        if self.executor.mission.count == 0:
+            raise ProtocolError("AUTO.MISSION refused: no mission uploaded")
+        if not self.armed:
+            raise ProtocolError("AUTO.MISSION refused: disarmed (arm first)")
+        self.executor.resume()
+        self._directive = None
+        self._enter(Px4Mode.AUTO_MISSION, Hold(self._here()))
+
+    def _fly_mission(self, sensed: Sensed, pose: Pose, now_us: int) -> None:
+        """Ask the executor what to do and, when that changes, start the matching task."""
+        takeoff = self._mission_takeoff
+        speed = float(np.linalg.norm(sensed.v_f))
+        nav = mission.NavState(now_us, pose.east, pose.north, pose.up, pose.yaw, speed, pose.landed,
+                               takeoff is not None and takeoff.done)  # fmt: skip
+        directive = self.executor.update(nav)
+        if directive is self._directive:
+            return
+        self._directive = directive
+        try:
+            self._apply(directive)
+        except ProtocolError as exc:
+            self.events.append((SEVERITY_WARNING, f"Mission item {self.executor.current_seq}: {exc}"))
+
+    def _apply(self, directive: mission.Directive) -> None:
+        if isinstance(directive, mission.FlyTo):
+            self._task = FlyTo(self.target, directive.target, self.cruise_speed, self.dt, directive.acceptance_radius)
+        elif isinstance(directive, mission.Takeoff):
+            here = self._here()
+            self._mission_takeoff = self._takeoff_task(here, directive.up)
+            self._task = self._mission_takeoff
+        elif isinstance(directive, mission.Land):
+            here = self._here()
+            east = here.east if directive.east is None else directive.east
+            north = here.north if directive.north is None else directive.north
+            self._task = self._land_task(here, east, north)
+        elif isinstance(directive, mission.ReturnToLaunch):
+            self._task = self._return_task()
+        elif isinstance(directive, mission.EndEffector):
+            self.set_end_effector(directive.x_e)
+        elif isinstance(directive, mission.SetSpeed):
+            self.change_speed(None if directive.speed_m_s < 0 else directive.speed_m_s)
+        else:  # Hold: the mission finished or stopped at an item; hold where the set-point is
+            self._task = Hold(self.target)
 
     # --- end-effector ----------------------------------------------------------------
     def set_end_effector(self, x_e: tuple[float, ...] | list[float]) -> None:

@@ -8,7 +8,7 @@ ProtocolError, which is answered DENIED with a STATUSTEXT giving the reason.
 Unknown commands are answered UNSUPPORTED.
 
 Implemented: 20 NAV_RETURN_TO_LAUNCH, 21 NAV_LAND, 22 NAV_TAKEOFF, 176 DO_SET_MODE,
-178 DO_CHANGE_SPEED, 192 DO_REPOSITION, 246 PREFLIGHT_REBOOT_SHUTDOWN (always
+178 DO_CHANGE_SPEED, 192 DO_REPOSITION, 224 DO_SET_MISSION_CURRENT, 300 MISSION_START, 246 PREFLIGHT_REBOOT_SHUTDOWN (always
 DENIED: a reboot is a process restart), 400 COMPONENT_ARM_DISARM,
 510 GET_MESSAGE_INTERVAL, 511 SET_MESSAGE_INTERVAL, 512 REQUEST_MESSAGE,
 520 REQUEST_AUTOPILOT_CAPABILITIES.
@@ -34,7 +34,7 @@ from firmware_sim.mavlink.telemetry import TelemetryScheduler
 from uavm_sitl.errors import ProtocolError
 from uavm_sitl.protocol import frames
 from uavm_sitl.protocol.dialect import load_dialect
-from uavm_sitl.protocol.px4_modes import mode_from_do_set_mode
+from uavm_sitl.protocol.px4_modes import Px4Mode, mode_from_do_set_mode
 
 _d = load_dialect()
 INT32_MAX = 2**31 - 1
@@ -102,6 +102,8 @@ class CommandHandler:
             _d.MAV_CMD_NAV_TAKEOFF: self._takeoff,
             _d.MAV_CMD_DO_SET_MODE: self._set_mode,
             _d.MAV_CMD_DO_CHANGE_SPEED: self._change_speed,
+            _d.MAV_CMD_DO_SET_MISSION_CURRENT: self._set_mission_current,
+            _d.MAV_CMD_MISSION_START: self._mission_start,
             _d.MAV_CMD_DO_REPOSITION: self._reposition,
             _d.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: self._reboot,
             _d.MAV_CMD_COMPONENT_ARM_DISARM: self._arm_disarm,
@@ -133,6 +135,22 @@ class CommandHandler:
     def _set_mode(self, command: Command, link: MavlinkLink) -> Outcome:
         mode = mode_from_do_set_mode(command.param(1), command.param(2), command.param(3))
         self.host.commander.set_mode(mode)
+        return Outcome(_d.MAV_RESULT_ACCEPTED)
+
+    def _set_mission_current(self, command: Command, link: MavlinkLink) -> Outcome:
+        """DO_SET_MISSION_CURRENT: p1 the item to continue from."""
+        seq = command.param(1)
+        if not math.isfinite(seq) or seq != int(seq):
+            raise ProtocolError(f"mission item {seq!r} is not an integer")
+        self.host.commander.set_mission_current(int(seq))
+        return Outcome(_d.MAV_RESULT_ACCEPTED, lambda: self._send(link, _d.MAVLINK_MSG_ID_MISSION_CURRENT))
+
+    def _mission_start(self, command: Command, link: MavlinkLink) -> Outcome:
+        """MISSION_START: p1 first item (0 or NaN: from the current one); AUTO.MISSION."""
+        first = command.param(1)
+        if math.isfinite(first) and first > 0:
+            self._set_mission_current(command, link)
+        self.host.commander.set_mode(Px4Mode.AUTO_MISSION)
         return Outcome(_d.MAV_RESULT_ACCEPTED)
 
     def _takeoff(self, command: Command, link: MavlinkLink) -> Outcome:

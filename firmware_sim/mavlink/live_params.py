@@ -8,7 +8,10 @@ rebuilds the object that reads it:
   its next step; its w_f^ref and integral state are kept);
 - ``EE_*``: :class:`ComplianceGains` rebuilt;
 - ``PC_Z_EN``, ``PC_W_EN``, ``PC_Z_DMAX``, ``PC_W_DMAX``: the PO/PC ports updated;
-- ``PO_OBS_GRAV``, ``PO_SP_CREDIT``: the vehicle's flags updated.
+- ``PO_OBS_GRAV``, ``PO_SP_CREDIT``: the vehicle's flags updated;
+- the autopilot's and the battery's (``MIS_*``, ``MPC_*``, ``RTL_*``, ``COM_*``,
+  ``NAV_*``, ``BAT*``, ``SIM_BAT_*``): read from the registry whenever used, so the
+  stored value is all it takes.
 
 Everything else is fixed at start (``--set``) and refused in flight with a reason:
 ``SIM_*`` builds the dynamics and the clock, ``PO_EZ0``/``PO_EW0`` are *initial*
@@ -32,11 +35,13 @@ _PORT_FIELDS: dict[str, tuple[str, str, Callable[[float], object]]] = {
     "PC_W_DMAX": ("port_w", "damping_max", float),
 }
 _VEHICLE_FLAGS = {"PO_OBS_GRAV": "observe_gravity", "PO_SP_CREDIT": "credit_setpoints"}
+#: Parameters read from the registry at every use (commander, missions, battery).
+_READ_WHEN_USED = ("MIS_", "MPC_", "RTL_", "COM_", "NAV_", "BAT", "SIM_BAT_")
 
 
 def start_only_reason(name: str) -> str | None:
     """Why ``name`` cannot change in flight, or None when it can."""
-    if name.startswith(("UAV_", "EE_")) or name in _PORT_FIELDS or name in _VEHICLE_FLAGS:
+    if name.startswith(("UAV_", "EE_", *_READ_WHEN_USED)) or name in _PORT_FIELDS or name in _VEHICLE_FLAGS:
         return None
     return f"{name} is fixed at start (use --set)"
 
@@ -63,6 +68,8 @@ def _rebuild(params: ParamSet, vehicle: Vehicle, name: str) -> None:
         vehicle.uav_controller.gains = UavGains.from_params(params)
     elif name.startswith("EE_"):
         vehicle.compliance.gains = ComplianceGains.from_params(params)
+    elif name.startswith(_READ_WHEN_USED):
+        pass
     elif name in _PORT_FIELDS:
         port, attribute, convert = _PORT_FIELDS[name]
         setattr(getattr(vehicle, port), attribute, convert(params[name]))

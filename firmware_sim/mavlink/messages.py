@@ -22,6 +22,7 @@ from firmware_sim.battery import Battery
 from firmware_sim.flight.commander import Commander
 from firmware_sim.mavlink.clock import SimClock
 from firmware_sim.mavlink.home import Home
+from firmware_sim.mavlink.mission_service import mission_current_message, px4_mission_status
 from firmware_sim.rotations import mat3_vec
 from firmware_sim.vehicle import StepRecord
 from uavm_sitl.protocol import frames
@@ -48,11 +49,14 @@ SENSORS = (
     | _d.MAV_SYS_STATUS_PREARM_CHECK
     | _d.MAV_SYS_STATUS_SENSOR_BATTERY
 )
-#: AUTOPILOT_VERSION.capabilities: MAVLink 2, COMMAND_INT, PX4-style byte-wise parameter values.
+#: AUTOPILOT_VERSION.capabilities: MAVLink 2, COMMAND_INT, PX4-style byte-wise parameter values, and the
+#: mission protocol with MISSION_ITEM_INT and MISSION_ITEM (MAVSDK's mission_raw needs MISSION_INT).
 CAPABILITIES = (
     _d.MAV_PROTOCOL_CAPABILITY_MAVLINK2
     | _d.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
     | _d.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+    | _d.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    | _d.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
 )
 FLIGHT_SW_VERSION = (0 << 24) | (1 << 16) | (0 << 8) | 0xFF  # 0.1.0, release (PX4's encoding)
 
@@ -246,6 +250,13 @@ def arm_joint_state(src: TelemetrySource, mav: Any) -> Any:
     return mav.uavm_arm_joint_state_encode(src.time_boot_ms, s.q_m.tolist(), s.qdot_m.tolist(), torque)
 
 
+def mission_current(src: TelemetrySource, mav: Any) -> Any:
+    """MISSION_CURRENT: current item, total, mission state and mode as PX4 derives them."""
+    count, seq, finished, active, last_reached = src.commander.mission_status()
+    status = px4_mission_status(count, seq, finished, active, last_reached)
+    return mission_current_message(mav, status.seq, count, status.state, status.mode)
+
+
 def _int16(value: float) -> int:
     return max(-32768, min(32767, round(value)))
 
@@ -264,6 +275,7 @@ BUILDERS: dict[int, Builder] = {
     _d.MAVLINK_MSG_ID_GPS_RAW_INT: gps_raw_int,
     _d.MAVLINK_MSG_ID_ALTITUDE: altitude,
     _d.MAVLINK_MSG_ID_BATTERY_STATUS: battery_status,
+    _d.MAVLINK_MSG_ID_MISSION_CURRENT: mission_current,
     _d.MAVLINK_MSG_ID_UAVM_EE_STATE: ee_state,
     _d.MAVLINK_MSG_ID_UAVM_ARM_JOINT_STATE: arm_joint_state,
 }
@@ -282,6 +294,7 @@ DEFAULT_INTERVALS_US: dict[int, int] = {
     _d.MAVLINK_MSG_ID_GPS_RAW_INT: 200_000,
     _d.MAVLINK_MSG_ID_ALTITUDE: 100_000,
     _d.MAVLINK_MSG_ID_BATTERY_STATUS: 1_000_000,
+    _d.MAVLINK_MSG_ID_MISSION_CURRENT: 1_000_000,
     _d.MAVLINK_MSG_ID_UAVM_EE_STATE: 20_000,
     _d.MAVLINK_MSG_ID_UAVM_ARM_JOINT_STATE: 100_000,
 }

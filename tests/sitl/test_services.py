@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from firmware_sim.mavlink.autopilot import checked_setpoint
+from firmware_sim.flight.setpoint import checked_setpoint
 from firmware_sim.mavlink.live_params import apply_live
 from firmware_sim.mavlink.replies import ftp_nak_payload
 from firmware_sim.mavlink.telemetry import TelemetryScheduler

@@ -22,6 +22,7 @@ class FakeSensed:  # the fields the commander reads
     r_f: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 3.0]))
     phi_f: np.ndarray = field(default_factory=lambda: np.zeros(3))
     q_m: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    v_f: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
 
 class AcceptAll:
