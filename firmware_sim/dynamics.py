@@ -11,7 +11,9 @@ the LWR's wrist link (0.005 kg m^2 about a6) cannot be damped by the paper's
 K_d = 10 N m s/rad at a 1 kHz control rate (D dT / I = 2, the stability limit
 of any sampled damper). tau_b = [0, 0, f_th, tau_uav, tau_m] acts in the body
 frame {f} (the vehicle has no body x/y force). The environment's wrench is a
-body wrench of {e} (eq. 4). The drag of Assumption 3 is linear in the fuselage
+body wrench of {e} (eq. 4); an optional second external wrench acts on the
+fuselage, a body wrench of {f} about its origin (the ground's on the landing
+gear, :mod:`firmware_sim.ground`). The drag of Assumption 3 is linear in the fuselage
 body twist: -diag(c_xy, c_xy, c_z, c_rot, c_rot, c_rot) V_f.
 
 Integrator: semi-implicit (symplectic) Euler on the Lie group,
@@ -76,6 +78,8 @@ class Dynamics:
         for _ in range(self.model.njoints):
             self._fext.append(pin.Force.Zero())
         self._ee_force = pin.Force.Zero()  # the environment's wrench at {e}, refilled every step
+        self._fuselage_joint = 1  # the free-flyer root: its local frame is {f}
+        self._fuselage_loaded = False  # a fuselage wrench is in _fext
         self._damping_of: tuple[DragCoefficients, float] | None = None
         self._damping = np.zeros(self.model.nv)
         self._dt, self._dt_array = 0.0, np.array(0.0)  # dT as a 0-d array: array * array is cheaper than array * float
@@ -87,8 +91,14 @@ class Dynamics:
         self._damping = np.array(drag + (b,) * (self.model.nv - 6))
         self._damping_of = (c, b)
 
-    def acceleration(self, q: Array, v: Array, tau_b: Array, ee_body_wrench: Array) -> Array:
-        """xi_q_dot (eq. 2) for body input tau_b (12) and the environment's body wrench at {e} (6)."""
+    def acceleration(
+        self, q: Array, v: Array, tau_b: Array, ee_body_wrench: Array, fuselage_wrench: Array | None = None
+    ) -> Array:
+        """xi_q_dot (eq. 2) for body input tau_b (12) and the environment's body wrench at {e} (6).
+
+        ``fuselage_wrench``: an external body wrench on the fuselage (N x3, N*m x3, in {f} about
+        the origin of {f}), e.g. the ground's; None (the default) applies none.
+        """
         if self._damping_of != (self.drag, self.joint_damping):  # first call, or drag / b replaced
             self._update_passive_damping()
         # tau_b + drag.wrench(V_f) on the fuselage, tau_b - b qdot_m on the joints
@@ -96,11 +106,28 @@ class Dynamics:
         force = self._ee_force
         force.vector = ee_body_wrench
         self._fext[self._ee_joint] = self._ee_in_joint.act(force)
+        if fuselage_wrench is not None:
+            self._fext[self._fuselage_joint] = pin.Force(fuselage_wrench)
+            self._fuselage_loaded = True
+        elif self._fuselage_loaded:  # the last call had one: clear it
+            self._fext[self._fuselage_joint] = pin.Force.Zero()
+            self._fuselage_loaded = False
         return pin.aba(self.model, self.data, q, v, tau, self._fext)
 
-    def step(self, q: Array, v: Array, tau_b: Array, ee_body_wrench: Array, dt: float) -> tuple[Array, Array]:
-        """Advance (q, v) by ``dt`` seconds with inputs held constant (zero-order hold)."""
-        a = self.acceleration(q, v, tau_b, ee_body_wrench)
+    def step(
+        self,
+        q: Array,
+        v: Array,
+        tau_b: Array,
+        ee_body_wrench: Array,
+        dt: float,
+        fuselage_wrench: Array | None = None,
+    ) -> tuple[Array, Array]:
+        """Advance (q, v) by ``dt`` seconds with inputs held constant (zero-order hold).
+
+        ``fuselage_wrench`` as in :meth:`acceleration` (body wrench on {f}, or None).
+        """
+        a = self.acceleration(q, v, tau_b, ee_body_wrench, fuselage_wrench)
         if dt != self._dt:
             self._dt, self._dt_array = dt, np.array(float(dt))
         dt = self._dt_array

@@ -34,6 +34,21 @@ ARM_JOINTS = ("a1", "a2", "a3", "a4", "a5", "a6")
 # inside the joint limits and away from singular poses (a4 = 0).
 NOMINAL_ARM_Q = np.deg2rad([-77.6, -90.1, 76.7, 98.8, 4.3, -2.6])
 X_E_INITIAL = np.array([0.3, 0.0, -0.75, 0.0, 0.0, 0.0])
+# Stowed arm for the ground (firmware_sim/ground.py): the upper arm folded forward level with
+# the shoulder, the forearm up, the probe tucked ahead of the fuselage at its belly. Nothing is
+# lower than the shoulder (a2 at z = -0.379 m in {f}, fixed by the mount), so the gear can stay
+# short; on the IK branch of NOMINAL_ARM_Q: the straight line in x_e from X_E_STOWED to
+# X_E_INITIAL keeps every joint >= 11 deg inside its limits and sigma_min(J_eq) >= 0.16, and
+# its IK continuation ends at NOMINAL_ARM_Q (tests/unit/test_ground.py). Joint margins 12, 11,
+# 12, 57, 170, 66 deg; sigma_min(J_eq) = 0.168. STOWED_ARM_Q is the IK seed for X_E_STOWED.
+STOWED_ARM_Q = np.deg2rad([-157.8, -108.8, 158.0, 63.0, 0.4, -53.7])
+X_E_STOWED = np.array([0.47, -0.155, -0.03, 1.05, -0.3, -0.85])
+# The arm's outline for ground clearance: capsules of radius ARM_LINK_RADIUS (the links'
+# LINK_RADIUS in tools/make_urdf.py) between these frames' origins, which lie on the link axes
+# (base mount-a2, upper arm a2-a4, forearm a4-a6, hand a6-tool). A capsule's lowest point is its
+# lowest end minus the radius, so the frames' heights bound the arm from below.
+ARM_OUTLINE_FRAMES = ("mount", "a2", "a4", "a6", EE_FRAME)
+ARM_LINK_RADIUS = 0.06
 
 
 @dataclass(frozen=True)
@@ -147,3 +162,14 @@ def solve_arm_ik(
     if np.any(q_m < uavm.arm_lower) or np.any(q_m > uavm.arm_upper):
         raise ModelError(f"x_e = {np.round(x_e, 3).tolist()} needs joint angles beyond their limits")
     return q_m
+
+
+def arm_outline_world(uavm: UavmModel, data: pin.Data, q: Array) -> Array:
+    """Positions (m, {g}) of the :data:`ARM_OUTLINE_FRAMES` origins for configuration ``q`` (5 x 3)."""
+    pin.framesForwardKinematics(uavm.model, data, q)
+    return np.array([data.oMf[uavm.model.getFrameId(name)].translation for name in ARM_OUTLINE_FRAMES])
+
+
+def arm_lowest_point(uavm: UavmModel, data: pin.Data, q: Array) -> float:
+    """Height (m, {g} z) of the lowest point of the arm's capsules (:data:`ARM_OUTLINE_FRAMES`) at ``q``."""
+    return float(arm_outline_world(uavm, data, q)[:, 2].min()) - ARM_LINK_RADIUS

@@ -28,7 +28,8 @@ worth telling the operator (mode changes by failsafe, contact, takeoff and
 landing) are queued in :attr:`Commander.events` as (severity, text) for STATUSTEXT.
 
 While landed the motors are off (the vehicle rests on its gear) and the arm holds
-its stowed pose; after takeoff it unfolds to the flight pose.
+its stowed pose; it unfolds to the flight pose when the takeoff completes and folds
+again when a landing or a return starts (unfolded, it reaches below the gear).
 """
 
 from __future__ import annotations
@@ -186,14 +187,15 @@ class Commander:
             self._fly_mission(sensed, pose, now_us)
         target = self._task.update(pose)
         self._after_task()
-        if target is not self._last_target or self._setpoint.x_e is not self._x_e:
+        setpoint = self._setpoint
+        if target is not self._last_target or setpoint.x_e is not self._x_e or setpoint.armed != self.motors_on:
             self._setpoint = self._build_setpoint(target)
         return self._setpoint
 
     def _build_setpoint(self, target: Target) -> VehicleSetpoint:
         self._last_target = target
         position = np.array((target.east, target.north, target.up))
-        return VehicleSetpoint(UavSetpoint(position, target.yaw), self._x_e)
+        return VehicleSetpoint(UavSetpoint(position, target.yaw), self._x_e, self.motors_on)
 
     def _after_task(self) -> None:
         task = self._task
@@ -285,6 +287,7 @@ class Commander:
 
     def _land_task(self, here: Target, east: float, north: float) -> Land:
         checked_setpoint(east, north, self.ground_up, here.yaw)
+        self._x_e = self._x_e_stowed  # fold before descending: unfolded, the arm reaches below the gear
         return Land(here, east, north, self.params["MPC_LAND_SPEED"], self.ground_up, self.dt)
 
     def return_to_launch(self) -> None:
@@ -294,6 +297,7 @@ class Commander:
         self._enter(Px4Mode.AUTO_RTL, self._return_task())
 
     def _return_task(self) -> ReturnToLaunch:
+        self._x_e = self._x_e_stowed
         return_up = self.ground_up + self.params["RTL_RETURN_ALT"]
         radius = self.params["NAV_ACC_RAD"]
         return ReturnToLaunch(self._here(), return_up, self.params["MPC_LAND_SPEED"], self.ground_up, self.dt, radius)
@@ -387,8 +391,8 @@ class Commander:
     # --- end-effector ----------------------------------------------------------------
     def set_end_effector(self, x_e: tuple[float, ...] | list[float]) -> None:
         """x_e^des in {f} (FLU, m, rad): validated against reach, joint limits and singularities."""
-        if self.landed:
-            raise ProtocolError("end-effector set-point refused: landed (the arm is stowed)")
+        if self.landed or self._x_e is self._x_e_stowed:
+            raise ProtocolError("end-effector set-point refused: the arm is stowed (landed, landing or returning)")
         if np.array_equal(np.asarray(x_e, dtype=float), self._x_e):
             return
         self._x_e = self.ee_limits.check(x_e, self._q_m)
