@@ -48,12 +48,15 @@ from firmware_sim.flight_log import PARAMS_FILE, FlightLog, LoggedInput, read_in
 from firmware_sim.mavlink.home import Home, parse_home
 from firmware_sim.mavlink.link import LinkConfig, MavlinkLink
 from firmware_sim.mavlink.messages import BUILDERS, DEFAULT_INTERVALS_US, TelemetrySource, statustext_messages
+from firmware_sim.mavlink.mission_service import MissionService, mission_item_reached_message
 from firmware_sim.mavlink.offboard import parse_local_ned
 from firmware_sim.mavlink.params_service import ParamsService
 from firmware_sim.mavlink.replies import answer_ftp, answer_timesync
 from firmware_sim.mavlink.telemetry import TelemetryScheduler
-from firmware_sim.model import X_E_INITIAL, load_model
+from firmware_sim.land_detector import LandDetector, LandDetectorParams, LandState
+from firmware_sim.model import X_E_INITIAL, X_E_STOWED, load_model
 from firmware_sim.vehicle import Vehicle
+from firmware_sim.zenoh_publisher import ZENOH_MODES, ZenohPublisher, ZenohSettings, check_settings, open_publisher
 from uavm_sitl.errors import ProtocolError, SimulationError, UavmError
 from uavm_sitl.params import ParamSet, parse_assignments
 from uavm_sitl.protocol.dialect import load_dialect
@@ -90,6 +93,7 @@ class NodeConfig:
     log_dir: Path | None = None
     replay_dir: Path | None = None  # inputs come from this log instead of the links
     duration_s: float | None = None  # stop after this much simulation time
+    zenoh: ZenohSettings = ZenohSettings()  # peer on tcp/127.0.0.1:<free port>; mode 'off': no zenoh at all
 
     @property
     def system_id(self) -> int:
@@ -112,15 +116,21 @@ class Node:
         self.system_id = config.system_id
         self.params = load_params(config.params_file, config.overrides)
         uavm = load_model()
-        self.vehicle = Vehicle(uavm, self.params, environment=config.env)
+        self.vehicle = Vehicle(uavm, self.params, environment=config.env, ground=True, start=config.start)
         self.clock = SimClock(self.vehicle.dt)
+        # before any MAVLink port binds: a zenoh endpoint that cannot be opened fails the start cleanly
+        self.zenoh: ZenohPublisher | None = open_publisher(self.system_id, self.vehicle.dt, config.zenoh, config.speed)
         self.home = config.home
         self._sensed: Sensed = self.vehicle.sense()
+        on_ground = config.start == "ground"
         self.commander = Commander(
-            self.params, EndEffectorLimits(uavm), self.vehicle.dt, self._sensed, X_E_INITIAL, X_E_INITIAL, landed=False
+            self.params, EndEffectorLimits(uavm, self.params), self.vehicle.dt, self._sensed, X_E_INITIAL, X_E_STOWED, on_ground
         )
-        self._landed = False
+        initial = LandState.LANDED if on_ground else LandState.IN_AIR
+        self.land_detector = LandDetector(LandDetectorParams.from_params(self.params), initial)
+        self._hover_thrust = uavm.total_mass * self.params["SIM_GRAVITY"]
         self._interaction = InteractionEvents()
+        self._pending_ee: tuple[float, ...] | None = None
         self.battery = Battery(self.params, uavm.total_mass * self.params["SIM_GRAVITY"])
         self.links: list[MavlinkLink] = []
         for link_config in config.link_configs():
@@ -129,6 +139,9 @@ class Node:
         self._source = TelemetrySource(self._sensed, 0.0, self.clock, self.commander, self.home, self.system_id, self.battery)
         self.params_service = ParamsService(self.params, self.vehicle, self.warn)
         self.commands = CommandHandler(self, self.warn)
+        self.missions = MissionService(
+            self.home, self.warn, self.commander.load_mission, self._set_mission_current, params=self.params
+        )
         self._statustext_id = 0
         self._last_text_us: dict[str, int] = {}
         self.stop_requested = False
@@ -191,19 +204,29 @@ class Node:
             f"{link.config.name} listen udp:{link.local[0]}:{link.local[1]} send udp:{link.remote[0]}:{link.remote[1]}"
             for link in self.links
         )
-        return f"firmware-sim ready: sysid {self.system_id} compid {COMPONENT_ID}; {links}; speed {speed}"
+        zenoh = "zenoh off" if self.zenoh is None else self.zenoh.describe()
+        return f"firmware-sim ready: sysid {self.system_id} compid {COMPONENT_ID}; {links}; speed {speed}; {zenoh}"
 
     def step(self) -> None:
         """One control step, its input and its telemetry; then the clock advances by dT."""
         now_us = self.clock.time_us
-        setpoint = self.commander.update(self._sensed, self._landed, now_us)
+        setpoint = self.commander.update(self._sensed, self.land_detector.landed, now_us)
         record = self.vehicle.step(setpoint)
+        self.land_detector.update_from_record(record, self._hover_thrust)
+        if self.zenoh is not None:
+            self.zenoh.publish(record)
         self.battery.update(self.commander.motors_on, record.f_th, self.clock.dt)
         self.commander.battery(self.battery.remaining)
         self._sensed = record.sensed
         source = self._source
         source.sensed, source.time_s, source.record = record.sensed, record.t, record
         self._read_inputs()
+        if self._pending_ee is not None:
+            values, self._pending_ee = self._pending_ee, None
+            self._refusing(lambda: self.commander.set_end_effector(values))
+        self.missions.pump(now_us)
+        for seq in self.commander.executor.drain_reached():
+            self._mission_item_reached(seq)
         events = self.commander.events
         events.extend(self._interaction.update(record))
         while events:
@@ -236,6 +259,8 @@ class Node:
             pacer.wait(self.clock.time_s)
 
     def close(self) -> None:
+        if self.zenoh is not None:
+            self.zenoh.close()  # flushes the partial batch first
         for link in self.links:
             link.close()
         if self.log is not None:
@@ -254,13 +279,14 @@ class Node:
         kind = msg.get_type()
         if kind in _COMMANDS:
             self.commands.handle(link, msg)
+        elif self.missions.handle(link, msg):
+            pass
         elif self.params_service.handle(link, msg):
             pass
         elif kind == "SET_POSITION_TARGET_LOCAL_NED":
             self._refusing(lambda: self.commander.offboard_setpoint(parse_local_ned(msg, self.commander.target)))
-        elif kind == "UAVM_EE_SETPOINT":
-            values = (msg.x, msg.y, msg.z, msg.roll, msg.pitch, msg.yaw)
-            self._refusing(lambda: self.commander.set_end_effector(values))
+        elif kind == "UAVM_EE_SETPOINT":  # checked once per step, the latest wins: the check runs an IK
+            self._pending_ee = (msg.x, msg.y, msg.z, msg.roll, msg.pitch, msg.yaw)
         elif kind == "HEARTBEAT":
             if msg.type == _d.MAV_TYPE_GCS:
                 self.commander.gcs_heartbeat()
@@ -268,6 +294,16 @@ class Node:
             answer_timesync(link.mav, msg, self.clock.time_us * 1000)
         elif kind == "FILE_TRANSFER_PROTOCOL":
             answer_ftp(link.mav, msg)
+
+    def _set_mission_current(self, seq: int) -> None:
+        self.commander.set_mission_current(seq)
+        for link in self.links:
+            self.send_message(link, _d.MAVLINK_MSG_ID_MISSION_CURRENT)
+
+    def _mission_item_reached(self, seq: int) -> None:
+        for link in self.links:
+            link.mav.send(mission_item_reached_message(link.mav, seq))
+            self.send_message(link, _d.MAVLINK_MSG_ID_MISSION_CURRENT)
 
     def _refusing(self, apply: Callable[[], None]) -> None:
         """Run ``apply``; a ProtocolError is told by STATUSTEXT (streamed set-points have no ACK)."""
@@ -289,7 +325,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="firmware-sim", description="The UAV-M vehicle process: MAVLink 2 like a PX4 SITL instance.")
     p.add_argument("--instance", type=int, default=0, help="instance N: system id N+1, PX4 port layout (default 0)")
     p.add_argument("--speed", default="1", help="simulation speed: a factor > 0 of real time, or 'max' (default 1)")
-    p.add_argument("--start", choices=("hover",), default="hover", help="start state (hover: armed, AUTO.LOITER)")
+    p.add_argument("--start", choices=("hover", "ground"), default="hover",
+                   help="hover: airborne at SIM_HOVER_ALT, armed, AUTO.LOITER (the paper's scenarios); "
+                   "ground: landed, disarmed, arm stowed (default hover)")  # fmt: skip
     p.add_argument("--env", choices=("none", "wall", "springs"), default="none", help="environment (default none)")
     p.add_argument("--params", type=Path, metavar="FILE", help="parameter file (YAML NAME: value), before --set")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a parameter (repeatable)")
@@ -299,6 +337,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds of simulation time")
     p.add_argument("--gcs-port", type=int, default=GCS_REMOTE_PORT, help="remote port of the GCS link (default 14550)")
     p.add_argument("--api-port", type=int, default=None, help="remote port of the API link (default 14540+N)")
+    p.add_argument("--zenoh-mode", choices=ZENOH_MODES, default="peer",
+                   help="Zenoh telemetry: peer (listen, no router), client (to --zenoh-connect), off (default peer)")
+    p.add_argument("--zenoh-listen", metavar="ENDPOINT", help="peer listen endpoint (default tcp/127.0.0.1:<free port>)")
+    p.add_argument("--zenoh-connect", metavar="ENDPOINT", help="Zenoh router to connect to, e.g. tcp/127.0.0.1:7447")
     return p
 
 
@@ -321,6 +363,7 @@ def config_from_args(argv: Sequence[str] | None) -> NodeConfig:
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
         raise UavmError(f"--duration must be a positive number of seconds, got {args.duration}")
     load_params(params_file, overrides)  # validate here, so a bad file or --set fails before anything binds
+    zenoh = check_settings(args.zenoh_mode, args.zenoh_listen, args.zenoh_connect)
     return NodeConfig(
         instance=args.instance,
         speed=parse_speed(args.speed),
@@ -334,6 +377,7 @@ def config_from_args(argv: Sequence[str] | None) -> NodeConfig:
         log_dir=args.log,
         replay_dir=args.replay,
         duration_s=args.duration,
+        zenoh=zenoh,
     )
 
 

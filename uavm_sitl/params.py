@@ -137,6 +137,8 @@ _REGISTRY: tuple[Param, ...] = (
     _f("EE_KD_T", 10.0, 0.0, 1e3, "N*s/m", "K_d, translation, eq. (26)"),
     _f("EE_KD_R", 10.0, 0.0, 1e3, "N*m*s/rad", "K_d, rotation, eq. (26)"),
     _i("EE_GRAV_COMP", 1, 0, 1, "Add the manipulator gravity compensation g_m to tau_m, eq. (26)"),
+    _f("EE_SP_MARGIN_T", 0.15, 0.0, 1.0, "m", "An end-effector set-point may lie this far beyond the arm's reach within its joint limits (the rest of the virtual spring of eq. (26) need not be reachable: Task 2's is 0.07 m beyond)"),
+    _f("EE_SP_MARGIN_R", 0.2, 0.0, 1.0, "rad", "An end-effector set-point's orientation may be this far beyond the arm's reach within its joint limits"),
     # --- environments ----------------------------------------------------------------
     _f("ENV_WALL_X", 0.4, -100.0, 100.0, "m", "Position of the wall plane along global x (Task 1)"),
     _f("ENV_WALL_K", 1000.0, 0.0, 1e6, "N/m", "Wall stiffness (unilateral spring, Task 1)"),

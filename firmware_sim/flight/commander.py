@@ -200,11 +200,15 @@ class Commander:
     def _after_task(self) -> None:
         task = self._task
         if isinstance(task, Takeoff) and task.done:
-            self.events.append((SEVERITY_INFO, "Takeoff complete"))
-            self._x_e = self._x_e_flight
-            self._task = Hold(task.goal)
+            self._finish_takeoff(task)
             if self.mode != Px4Mode.AUTO_MISSION:  # a mission goes on with its next item
                 self.mode = Px4Mode.AUTO_LOITER
+
+    def _finish_takeoff(self, task: Takeoff) -> None:
+        self.events.append((SEVERITY_INFO, "Takeoff complete"))
+        self._x_e = self._x_e_flight
+        task.done = True  # a mission may end it within its acceptance radius, before the climb does
+        self._task = Hold(task.goal)
 
     def _track_landing(self, landed: bool, now_us: int) -> None:
         if landed and not self.landed:
@@ -368,6 +372,8 @@ class Commander:
             self.events.append((SEVERITY_WARNING, f"Mission item {self.executor.current_seq}: {exc}"))
 
     def _apply(self, directive: mission.Directive) -> None:
+        if isinstance(self._task, Takeoff) and not self.landed and not isinstance(directive, mission.Takeoff):
+            self._finish_takeoff(self._task)  # the mission moved on within its radius, before the task's own end
         if isinstance(directive, mission.FlyTo):
             self._task = FlyTo(self.target, directive.target, self.cruise_speed, self.dt, directive.acceptance_radius)
         elif isinstance(directive, mission.Takeoff):
@@ -397,6 +403,9 @@ class Commander:
             return
         self._x_e = self.ee_limits.check(x_e, self._q_m)
         self._x_e_flight = self._x_e
+        beyond = self.ee_limits.beyond
+        if beyond is not None:
+            self.events.append((SEVERITY_NOTICE, f"End-effector set-point {beyond[0]:.2f} m / {beyond[1]:.2f} rad beyond reach"))
 
     # --- offboard --------------------------------------------------------------------
     def offboard_setpoint(self, setpoint: OffboardSetpoint) -> None:

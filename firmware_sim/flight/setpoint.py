@@ -8,22 +8,24 @@ controllers:
 - :func:`checked_setpoint`: a UAV position and yaw in {g} (ENU, m, rad),
   finite, within :data:`MAX_HORIZONTAL_M` of home and inside the altitude band.
 - :class:`EndEffectorLimits`: an end-effector pose x_e^des in {f} (FLU, m, RPY
-  rad, Section II), finite, reachable by the arm's inverse kinematics from the
-  current joint angles within the joint limits, and away from singularities of
-  the arm's Jacobian and of the RPY map T (eq. 8).
+  rad, Section II), finite, within a margin of what the arm reaches within its
+  joint limits, and away from singularities of the arm's Jacobian and of the RPY
+  map T (eq. 8).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from firmware_sim.model import UavmModel, configuration, solve_arm_ik
-from uavm_sitl.errors import ModelError, ProtocolError
+from firmware_sim.model import UavmModel, configuration, ee_pose_in_fuselage
+from firmware_sim.rotations import matrix_from_rpy
+from uavm_sitl.errors import ProtocolError
 
 Array = NDArray[np.float64]
 
@@ -36,6 +38,14 @@ MAX_UP_M = 500.0
 MIN_ARM_SIGMA = 0.02
 #: |pitch| of fR_e beyond which the RPY rate map T of eq. (8) is too close to singular (rad).
 MAX_EE_PITCH = math.radians(80.0)
+#: Damped least squares for the closest reachable pose: iterations, damping, largest joint step (rad), tolerance.
+IK_ITERATIONS = 150
+IK_DAMPING = 1e-2
+IK_MAX_STEP = 0.3
+IK_TOLERANCE = 1e-8
+#: A set-point is reachable when the closest pose is this close (m, rad).
+REACHED_M = 1e-3
+REACHED_RAD = 1e-3
 
 
 @dataclass(frozen=True)
@@ -61,18 +71,29 @@ def checked_setpoint(east: float, north: float, up: float, yaw: float) -> Target
 
 
 class EndEffectorLimits:
-    """Checks an end-effector pose x_e^des in {f} against the arm's reach, joint limits and singularities."""
+    """Checks an end-effector pose x_e^des in {f} against the arm's reach, joint limits and singularities.
 
-    def __init__(self, uavm: UavmModel) -> None:
+    A compliance set-point is the rest of a virtual spring (eq. 26): the paper's
+    Task 2 puts it 0.07 m beyond what the arm can reach, and the springs hold the
+    end-effector short of it. So a set-point is accepted when the closest pose the
+    arm reaches within its joint limits (damped least squares from the current
+    joint angles, joints clipped to their limits) is within EE_SP_MARGIN_T (m)
+    and EE_SP_MARGIN_R (rad) of it, read at every check. A reachable set-point must also keep the arm away from
+    singularities; one beyond reach is a push towards the boundary of the
+    workspace, where the stretched arm is singular by nature (in free space the
+    arm creeps there: sigma_min(J_eq) 0.006 after 20 s towards Task 2's set-point),
+    so :attr:`beyond` reports how far beyond reach the accepted set-point lies.
+    """
+
+    def __init__(self, uavm: UavmModel, params: Mapping[str, float]) -> None:
         self._uavm = uavm
         self._data = uavm.create_data()
+        self._params = params
+        #: (m, rad) beyond reach of the latest accepted set-point; None when it is reachable
+        self.beyond: tuple[float, float] | None = None
 
     def check(self, x_e: tuple[float, ...] | list[float], q_m_now: Array) -> Array:
-        """``x_e`` as an array, or ProtocolError naming why it is refused.
-
-        The inverse kinematics starts from the current joint angles ``q_m_now``, so
-        the accepted pose is the one the compliance controller would move towards.
-        """
+        """``x_e`` as an array, or ProtocolError naming why it is refused."""
         values = [float(v) for v in x_e]
         if len(values) != 6:
             raise ProtocolError(f"end-effector set-point needs 6 values (x, y, z, roll, pitch, yaw), got {len(values)}")
@@ -83,14 +104,37 @@ class EndEffectorLimits:
         if abs(values[4]) > MAX_EE_PITCH:
             raise ProtocolError(f"end-effector pitch {values[4]:.2f} rad beyond +-{MAX_EE_PITCH:.2f} (RPY singular)")
         pose = np.array(values)
-        try:
-            q_m = solve_arm_ik(self._uavm, pose, seed=np.asarray(q_m_now, dtype=float), tolerance=1e-8, max_iterations=60)
-        except ModelError as exc:
-            raise ProtocolError(f"end-effector set-point refused: {exc}") from None
-        sigma = self._sigma_min(q_m)
-        if sigma < MIN_ARM_SIGMA:
+        q_m, gap_m, gap_rad = self._closest(pose, np.asarray(q_m_now, dtype=float))
+        margin_m, margin_rad = self._params["EE_SP_MARGIN_T"], self._params["EE_SP_MARGIN_R"]
+        if gap_m > margin_m or gap_rad > margin_rad:
+            raise ProtocolError(
+                f"end-effector set-point is {gap_m:.2f} m / {gap_rad:.2f} rad beyond the arm's reach within its"
+                f" joint limits (EE_SP_MARGIN_T/R accept {margin_m:g} m / {margin_rad:g} rad)"
+            )
+        reachable = gap_m <= REACHED_M and gap_rad <= REACHED_RAD
+        if reachable and (sigma := self._sigma_min(q_m)) < MIN_ARM_SIGMA:
             raise ProtocolError(f"end-effector set-point refused: the arm is near a singularity there (sigma {sigma:.3f})")
+        self.beyond = None if reachable else (gap_m, gap_rad)
         return pose
+
+    def _closest(self, pose: Array, q_m: Array) -> tuple[Array, float, float]:
+        """Joint angles within the limits closest to ``pose``, and the position (m) and angle (rad) left."""
+        uavm, data = self._uavm, self._data
+        target = pin.SE3(matrix_from_rpy(pose[3:]), pose[:3])
+        damping = IK_DAMPING * np.eye(6)
+        for _ in range(IK_ITERATIONS):
+            error = pin.log6(ee_pose_in_fuselage(uavm, data, q_m).actInv(target)).vector
+            if np.linalg.norm(error) < IK_TOLERANCE:
+                break
+            q = configuration(np.zeros(3), np.zeros(3), q_m)
+            jac = pin.computeFrameJacobian(uavm.model, data, q, uavm.ee_frame_id, pin.LOCAL)[:, 6:]
+            step = np.linalg.solve(jac.T @ jac + damping, jac.T @ error)
+            step *= min(1.0, IK_MAX_STEP / max(float(np.linalg.norm(step)), 1e-12))
+            q_m = np.clip(q_m + step, uavm.arm_lower, uavm.arm_upper)
+        reached = ee_pose_in_fuselage(uavm, data, q_m)
+        gap_m = float(np.linalg.norm(reached.translation - target.translation))
+        gap_rad = float(np.linalg.norm(pin.log3(reached.rotation.T @ target.rotation)))
+        return q_m, gap_m, gap_rad
 
     def _sigma_min(self, q_m: Array) -> float:
         q = configuration(np.zeros(3), np.zeros(3), q_m)

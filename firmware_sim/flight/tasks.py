@@ -80,6 +80,11 @@ class Slide:
     def arrived(self) -> bool:
         return self._point == self.goal
 
+    @property
+    def point(self) -> Target:
+        """The set-point as it is now (no step)."""
+        return self._point
+
     def advance(self) -> Target:
         p, g = self._point, self.goal
         gap = math.dist((p.east, p.north, p.up), (g.east, g.north, g.up))
@@ -140,11 +145,14 @@ class Land:
     def update(self, pose: Pose) -> Target:
         if pose.landed:
             self.done = True
+        off = math.hypot(pose.east - self._over.east, pose.north - self._over.north)
         if not self._descending:
             target = self._approach.advance()
-            if math.hypot(pose.east - self._over.east, pose.north - self._over.north) <= LAND_HORIZONTAL_TOLERANCE_M:
+            if off <= LAND_HORIZONTAL_TOLERANCE_M:
                 self._descending = True
             return target
+        if off > LAND_HORIZONTAL_TOLERANCE_M and not pose.landed:  # drifted off: wait at this height until back over the point
+            return self._descent.point
         return self._descent.advance()
 
 

@@ -3,7 +3,10 @@
 The link binds a local port and sends to a default remote address. Like PX4's
 UDP links, it answers whoever talks to it: the source address of the latest
 valid datagram becomes the remote, so a client that sends to the local port is
-answered at its own address.
+answered at its own address. The configured remote keeps receiving everything
+too: a stray or stale sender (one HEARTBEAT from a client of an earlier vehicle
+on the same ports is enough) must not cut off the client listening where the
+link was told to send (MAVSDK's ``udpin://`` on ``--api-port``, a GCS on 14550).
 
 Input is non-blocking and capped per call (:data:`MAX_DATAGRAMS_PER_POLL`): a
 client flooding the port fills the kernel's buffer (which then drops), never
@@ -72,11 +75,13 @@ class MavlinkLink:
         return (host, port)
 
     def send_bytes(self, data: bytes) -> None:
-        """Send one datagram to the current remote; a missing listener is not an error."""
-        try:
-            self.sock.sendto(data, self.remote)
-        except OSError:  # ECONNREFUSED from an earlier ICMP, ENOBUFS: telemetry is best-effort
-            pass
+        """Send one datagram to the configured remote and, if another, the latest peer; no listener is no error."""
+        configured = self.config.remote
+        for remote in (configured,) if self.remote == configured else (configured, self.remote):
+            try:
+                self.sock.sendto(data, remote)
+            except OSError:  # ECONNREFUSED from an earlier ICMP, ENOBUFS: telemetry is best-effort
+                pass
 
     def poll(self, max_datagrams: int = MAX_DATAGRAMS_PER_POLL) -> list[Any]:
         """Read at most ``max_datagrams`` waiting datagrams; return their valid messages addressed to us."""

@@ -196,6 +196,14 @@ def home_position(src: TelemetrySource, mav: Any) -> Any:
     )  # fmt: skip
 
 
+def gps_global_origin(src: TelemetrySource, mav: Any) -> Any:
+    """GPS_GLOBAL_ORIGIN: the geodetic origin of the local frame (degE7, mm AMSL), i.e. home."""
+    h = src.home
+    return mav.gps_global_origin_encode(
+        round(h.lat_deg * 1e7), round(h.lon_deg * 1e7), round(h.alt_amsl_m * 1e3), src.clock.time_us
+    )
+
+
 def system_time(src: TelemetrySource, mav: Any) -> Any:
     """SYSTEM_TIME: Unix time and boot time, both on the simulation clock."""
     return mav.system_time_encode(src.clock.unix_us, src.clock.time_boot_ms)
@@ -270,6 +278,7 @@ BUILDERS: dict[int, Builder] = {
     _d.MAVLINK_MSG_ID_SYS_STATUS: sys_status,
     _d.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: extended_sys_state,
     _d.MAVLINK_MSG_ID_HOME_POSITION: home_position,
+    _d.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: gps_global_origin,
     _d.MAVLINK_MSG_ID_SYSTEM_TIME: system_time,
     _d.MAVLINK_MSG_ID_AUTOPILOT_VERSION: autopilot_version,
     _d.MAVLINK_MSG_ID_GPS_RAW_INT: gps_raw_int,
@@ -306,4 +315,6 @@ def statustext_messages(mav: Any, severity: int, text: str, chunk_id: int) -> li
     if len(data) <= 50:
         return [mav.statustext_encode(severity, data)]
     chunks = [data[i : i + 50] for i in range(0, len(data), 50)]
+    if len(chunks[-1]) == 50:  # a receiver ends a chunked text at a NUL: an exact multiple needs an empty chunk
+        chunks.append(b"")
     return [mav.statustext_encode(severity, c, chunk_id, seq) for seq, c in enumerate(chunks)]

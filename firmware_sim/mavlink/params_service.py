@@ -9,6 +9,11 @@
   range, wrong type, start-only) leaves the value unchanged: the echo carries the
   current value and a STATUSTEXT says why. Unknown names get only the STATUSTEXT
   (there is no parameter to echo), as PX4 answers nothing.
+- A refused value or an unknown name is also answered with PARAM_ERROR (common.xml,
+  work in progress) *before* any echo: VALUE_OUT_OF_RANGE, READ_ONLY (fixed at start)
+  or DOES_NOT_EXIST. MAVSDK 4 then reports that reason at once (ParamResult) instead
+  of retrying on the unchanged echo and ending in TIMEOUT; clients that do not know
+  the message ignore it. A wrong param_type gets no PARAM_ERROR: the echo's type says it.
 
 Values travel PX4-style (int32 byte-wise) through :mod:`uavm_sitl.protocol.param_codec`
 and exactly through :mod:`uavm_sitl.protocol.param_wire`.
@@ -21,13 +26,17 @@ from collections.abc import Callable
 from typing import Any
 
 from firmware_sim.mavlink.link import MavlinkLink
-from firmware_sim.mavlink.live_params import apply_live
+from firmware_sim.mavlink.live_params import apply_live, start_only_reason
 from firmware_sim.vehicle import Vehicle
 from uavm_sitl.errors import ParameterError
 from uavm_sitl.params import PARAMETERS, ParamSet
 from uavm_sitl.protocol.param_codec import decode_param, encode_param, param_name
 from uavm_sitl.protocol.param_wire import received_raw_value, with_raw_value
 
+#: MAV_PARAM_ERROR values (common.xml).
+PARAM_ERROR_DOES_NOT_EXIST = 1
+PARAM_ERROR_VALUE_OUT_OF_RANGE = 2
+PARAM_ERROR_READ_ONLY = 5
 #: PARAM_VALUE messages of a PARAM_REQUEST_LIST sent per control step (per link).
 LIST_PER_STEP = 2
 
@@ -82,12 +91,14 @@ class ParamsService:
         if index >= 0:
             if index >= self.count:
                 self._notify(f"param index {index} out of range 0..{self.count - 1}")
+                self._send_error(link, msg, "", index, PARAM_ERROR_DOES_NOT_EXIST)
                 return
             self.send_value(link, self._names[index])
             return
         name = param_name(msg.param_id)
         if name not in self._index:
             self._notify(f"unknown parameter {name!r}")
+            self._send_error(link, msg, name, -1, PARAM_ERROR_DOES_NOT_EXIST)
             return
         self.send_value(link, name)
 
@@ -96,10 +107,22 @@ class ParamsService:
         spec = PARAMETERS.get(name)
         if spec is None:
             self._notify(f"unknown parameter {name!r}")
+            self._send_error(link, msg, name, -1, PARAM_ERROR_DOES_NOT_EXIST)
             return
         try:
             value = decode_param(spec, received_raw_value(msg), int(msg.param_type))
-            apply_live(self.params, self.vehicle, name, value)
-        except ParameterError as exc:
+        except ParameterError as exc:  # the wrong param_type: the echo's type tells the client
             self._notify(f"param refused: {exc}")
+        else:
+            try:
+                apply_live(self.params, self.vehicle, name, value)
+            except ParameterError as exc:
+                self._notify(f"param refused: {exc}")
+                read_only = start_only_reason(name) is not None
+                self._send_error(link, msg, name, -1, PARAM_ERROR_READ_ONLY if read_only else PARAM_ERROR_VALUE_OUT_OF_RANGE)
         self.send_value(link, name)
+
+    @staticmethod
+    def _send_error(link: MavlinkLink, request: Any, name: str, index: int, error: int) -> None:
+        """PARAM_ERROR to the sender of ``request``: by name (index -1) or by index."""
+        link.mav.param_error_send(request.get_srcSystem(), request.get_srcComponent(), name.encode(), index, error)

@@ -49,12 +49,12 @@ def test_offboard_follows_setpoints_and_holds_when_they_stop() -> None:
     try:
         assert sim.command_long(M.MAV_CMD_DO_SET_MODE, 1, 6).result == M.MAV_RESULT_DENIED  # no stream yet
         assert any("offboard refused" in t for t in sim.texts())
-        _stream_offboard(sim, (1.0, 0.5, -0.5), 0.3)
+        _stream_offboard(sim, (1.0, 0.5, -3.5), 0.3)
         sim.mav.mav.command_long_send(sim.sysid, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, 6, 0, 0, 0, 0, 0)
-        heartbeats = _stream_offboard(sim, (1.0, 0.5, -0.5), 12.0)
+        heartbeats = _stream_offboard(sim, (1.0, 0.5, -3.5), 12.0)
         assert heartbeats[-1].custom_mode == Px4Mode.OFFBOARD
         here = sim.wait_for("LOCAL_POSITION_NED")
-        assert math.dist((here.x, here.y, here.z), (1.0, 0.5, -0.5)) < 0.15
+        assert math.dist((here.x, here.y, here.z), (1.0, 0.5, -3.5)) < 0.15
         last_setpoint_ms = sim.sim_ms
         hold = sim.wait_for("HEARTBEAT", 2.0, lambda m: m.get_srcSystem() == sim.sysid and m.custom_mode != Px4Mode.OFFBOARD)
         assert hold.custom_mode == Px4Mode.AUTO_LOITER
@@ -68,7 +68,7 @@ def test_offboard_follows_setpoints_and_holds_when_they_stop() -> None:
 def test_offboard_refuses_bad_setpoints_and_keeps_the_last_good_one() -> None:
     sim = start_sim("--set", "COM_OF_LOSS_T=5")
     try:
-        _stream_offboard(sim, (0.5, 0.0, 0.0), 0.2)
+        _stream_offboard(sim, (0.5, 0.0, -3.0), 0.2)
         assert sim.command_long(M.MAV_CMD_DO_SET_MODE, 1, 6).result == M.MAV_RESULT_ACCEPTED
         for bad in ((math.nan, 0.0, 0.0), (0.0, math.inf, 0.0), (5000.0, 0.0, 0.0)):
             sim.mav.mav.set_position_target_local_ned_send(
@@ -79,7 +79,7 @@ def test_offboard_refuses_bad_setpoints_and_keeps_the_last_good_one() -> None:
         )
         positions = sim.collect(20.0, lambda m: m.get_type() == "LOCAL_POSITION_NED")  # the integral overshoots first
         assert all(math.isfinite(p.x) for p in positions)
-        assert math.dist((positions[-1].x, positions[-1].y, positions[-1].z), (0.5, 0.0, 0.0)) < 0.1
+        assert math.dist((positions[-1].x, positions[-1].y, positions[-1].z), (0.5, 0.0, -3.0)) < 0.1
         texts = sim.texts()
         assert any("position is not finite" in t for t in texts)
         assert any("from home" in t for t in texts)
@@ -102,15 +102,19 @@ def test_end_effector_setpoint_over_the_dialect_moves_the_arm(sim: Sim) -> None:
     assert abs(final.pitch - 0.1) < 0.02
     joints = sim.wait_for("UAVM_ARM_JOINT_STATE")
     assert len(joints.position) == 6 and all(math.isfinite(q) for q in joints.position)
-    for bad in ((math.nan, 0, -0.7, 0, 0, 0), (3.0, 0, 0, 0, 0, 0), (0.3, 0.5, -0.2, 0, 0, 0), (0.4, 0, -0.7, 0, 1.5, 0)):
+    for bad in ((math.nan, 0, -0.7, 0, 0, 0), (3.0, 0, 0, 0, 0, 0), (0.3, 1.0, -0.2, 0, 0, 0), (0.4, 0, -0.7, 0, 1.5, 0)):
         _send_ee_setpoint(sim, bad)
+        sim.collect(0.01)  # one per step is checked (the latest wins), so give each its own step
     after = sim.collect(3.0, lambda m: m.get_type() == "UAVM_EE_STATE")[-1]
     assert math.dist((after.x, after.y, after.z), (0.45, 0.05, -0.7)) < 0.02  # unchanged by the refusals
     texts = sim.texts()
     assert any("x is not finite" in t for t in texts)
-    assert any("not reachable" in t for t in texts)
-    assert any("joint angles beyond their limits" in t for t in texts)
+    assert sum("rad beyond the arm's reach within its joint limits" in t for t in texts) == 2
     assert any("RPY singular" in t for t in texts)
+    # the paper's Task 2 set-point lies 0.07 m beyond reach: accepted (the springs hold the arm short of it)
+    _send_ee_setpoint(sim, (0.6, 0.3, -1.0, 0.0, 0.0, 0.0))
+    sim.collect(0.5)
+    assert any(t.startswith("End-effector set-point 0.0") and t.endswith("beyond reach") for t in sim.texts())
 
 
 def test_gcs_link_loss_holds_and_recovers() -> None:
@@ -136,9 +140,9 @@ def test_change_speed_slows_the_approach(sim: Sim) -> None:
     assert sim.command_long(M.MAV_CMD_DO_CHANGE_SPEED, 1, 0.5, -1).result == M.MAV_RESULT_ACCEPTED
     assert sim.command_long(M.MAV_CMD_DO_CHANGE_SPEED, 1, 80.0, -1).result == M.MAV_RESULT_DENIED
     assert sim.command_long(M.MAV_CMD_DO_CHANGE_SPEED, 1, math.nan, -1).result == M.MAV_RESULT_DENIED
-    home_amsl = 590.0
+    home_amsl = 590.0  # the vehicle hovers 3 m above it
     sim.mav.mav.command_long_send(sim.sysid, 1, M.MAV_CMD_DO_REPOSITION, 0, -1, 0, 0, math.nan, math.nan, math.nan,
-                                  home_amsl + 3.0)  # fmt: skip
+                                  home_amsl + 6.0)  # fmt: skip
     assert sim.wait_for("COMMAND_ACK", cond=lambda m: m.command == M.MAV_CMD_DO_REPOSITION).result == 0
     samples = sim.collect(8.0, lambda m: m.get_type() == "LOCAL_POSITION_NED")
     peak_climb = max(-p.vz for p in samples)
@@ -156,7 +160,7 @@ def test_replay_reproduces_the_flight_bit_for_bit_at_every_speed(tmp_path: Path)
     try:
         sim.collect(0.5)
         _send_ee_setpoint(sim, (0.4, 0.0, -0.7, 0.0, 0.0, 0.0))
-        sim.mav.mav.command_long_send(sim.sysid, 1, M.MAV_CMD_DO_REPOSITION, 0, -1, 0, 0, math.nan, math.nan, math.nan, 591.0)
+        sim.mav.mav.command_long_send(sim.sysid, 1, M.MAV_CMD_DO_REPOSITION, 0, -1, 0, 0, math.nan, math.nan, math.nan, 594.0)
         sim.mav.mav.param_set_send(sim.sysid, 1, b"EE_KD_T", 12.0, M.MAV_PARAM_TYPE_REAL32)
         assert sim.proc.wait(timeout=60) == 0
     finally:
@@ -172,3 +176,35 @@ def test_replay_reproduces_the_flight_bit_for_bit_at_every_speed(tmp_path: Path)
              "--instance", str(sim.instance), "--gcs-port", str(sim.gcs_port))  # fmt: skip
         assert (replayed / "state.bin").read_bytes() == reference, f"replay at --speed {speed} differs"
         assert (replayed / "inputs.jsonl").read_text().splitlines() == inputs
+
+
+def _armed(beat: Any) -> bool:
+    return bool(beat.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
+
+
+def test_ground_start_arm_takeoff_land_disarm() -> None:
+    sim = start_sim("--start", "ground", "--set", "MIS_TAKEOFF_ALT=2.0")
+    try:
+        state = sim.wait_for("EXTENDED_SYS_STATE")
+        assert state.landed_state == M.MAV_LANDED_STATE_ON_GROUND and not _armed(_mode(sim))
+        nan = math.nan
+        assert sim.command_long(M.MAV_CMD_NAV_TAKEOFF, *[nan] * 7).result == M.MAV_RESULT_DENIED  # disarmed
+        assert sim.command_long(M.MAV_CMD_COMPONENT_ARM_DISARM, 1, nan).result == M.MAV_RESULT_ACCEPTED
+        assert sim.command_long(M.MAV_CMD_NAV_TAKEOFF, *[nan] * 7).result == M.MAV_RESULT_ACCEPTED
+        assert sim.wait_for("EXTENDED_SYS_STATE", 2.0, lambda m: m.landed_state == M.MAV_LANDED_STATE_TAKEOFF)
+        sim.wait_for("HEARTBEAT", 15.0, lambda m: m.get_srcSystem() == sim.sysid and m.custom_mode == Px4Mode.AUTO_LOITER)
+        up = sim.wait_for("ALTITUDE").altitude_relative
+        assert 1.8 < up < 2.3
+        assert sim.command_long(M.MAV_CMD_COMPONENT_ARM_DISARM, 0, nan).result == M.MAV_RESULT_DENIED  # in the air
+        assert sim.command_long(M.MAV_CMD_NAV_LAND, *[nan] * 7).result == M.MAV_RESULT_ACCEPTED
+        sim.wait_for("EXTENDED_SYS_STATE", 2.0, lambda m: m.landed_state == M.MAV_LANDED_STATE_LANDING)
+        sim.wait_for("EXTENDED_SYS_STATE", 15.0, lambda m: m.landed_state == M.MAV_LANDED_STATE_ON_GROUND)
+        disarmed = sim.wait_for("HEARTBEAT", 4.0, lambda m: m.get_srcSystem() == sim.sysid and not _armed(m))
+        assert disarmed.custom_mode == Px4Mode.AUTO_LAND
+        texts = sim.texts()
+        for event in ("Takeoff complete", "Landing detected", "Disarmed after landing"):
+            assert event in texts
+        rest = sim.wait_for("LOCAL_POSITION_NED")
+        assert math.hypot(rest.x, rest.y) < 0.2  # landed where it took off
+    finally:
+        stop_sim(sim)

@@ -56,14 +56,16 @@ def test_telemetry_sane_in_hover(sim: Sim) -> None:
                  "EXTENDED_SYS_STATE", "HOME_POSITION", "SYSTEM_TIME"):  # fmt: skip
         assert kind in by_type, kind
     lp = by_type["LOCAL_POSITION_NED"]
-    assert max(abs(lp.x), abs(lp.y), abs(lp.z)) < 0.05 and max(abs(lp.vx), abs(lp.vy), abs(lp.vz)) < 0.05
+    hover_ned = (0.0, 0.0, -PARAMETERS["SIM_HOVER_ALT"].default)  # airborne above home, which is on the ground
+    assert math.dist((lp.x, lp.y, lp.z), hover_ned) < 0.05 and max(abs(lp.vx), abs(lp.vy), abs(lp.vz)) < 0.05
     att = by_type["ATTITUDE"]
     assert abs(att.roll) < 0.05 and abs(att.pitch) < 0.05 and abs(att.yaw - math.pi / 2) < 0.05  # ENU yaw 0 = east
     q = by_type["ATTITUDE_QUATERNION"]
     assert abs(q.q1**2 + q.q2**2 + q.q3**2 + q.q4**2 - 1.0) < 1e-5
     home, gp = Home(), by_type["GLOBAL_POSITION_INT"]
     assert abs(gp.lat - round(home.lat_deg * 1e7)) < 10 and abs(gp.lon - round(home.lon_deg * 1e7)) < 10
-    assert abs(gp.relative_alt) < 50 and abs(gp.alt - home.alt_amsl_m * 1000) < 50
+    hover_mm = PARAMETERS["SIM_HOVER_ALT"].default * 1000
+    assert abs(gp.relative_alt - hover_mm) < 50 and abs(gp.alt - home.alt_amsl_m * 1000 - hover_mm) < 50
     health = 1 | 2 | 4 | 32 | (1 << 28)
     ss = by_type["SYS_STATUS"]
     assert ss.onboard_control_sensors_health & health == health == ss.onboard_control_sensors_present & health
@@ -172,7 +174,8 @@ def test_garbage_and_foreign_input_do_not_hurt(sim: Sim) -> None:
     with pytest.raises(AssertionError):
         sim.wait_for("COMMAND_ACK", 1.0, lambda m: m.command == 31998)
     later = sim.collect(3.0, _from_vehicle(sim, "LOCAL_POSITION_NED"))
-    assert later and max(abs(later[-1].x), abs(later[-1].y), abs(later[-1].z)) < 0.05
+    hover_ned = (0.0, 0.0, -PARAMETERS["SIM_HOVER_ALT"].default)
+    assert later and math.dist((later[-1].x, later[-1].y, later[-1].z), hover_ned) < 0.05
     assert sim.proc.poll() is None
 
 

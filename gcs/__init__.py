@@ -1,0 +1,1 @@
+"""uavm-gcs: the ground client (missions, link, monitor)."""

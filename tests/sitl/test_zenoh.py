@@ -1,0 +1,374 @@
+"""``firmware-sim``'s Zenoh telemetry with real processes and real zenoh sessions on loopback.
+
+Every step's arm wrench, compliance wrench and PO/PC sample must arrive, numbered
+contiguously, at t = k * dT, with the values of an in-process run of the same
+vehicle (the hover start with no input is deterministic). The environment is
+the wall at x = 0.28 m: the end-effector starts 2 cm into it (20 N), bounces
+off at t = 0.36 s and touches it again at t = 4.4 s, so wrenches and observed
+energies are non-trivial.
+
+Waits are bounded by counts of samples (simulation time) with a wall-clock
+safety net; processes are always killed and sessions always closed (zenoh 1.x
+can hang interpreter exit while a Python callback is declared).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+import select
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Callable, Iterator
+from typing import IO, Any
+
+import pytest
+import zenoh
+
+from firmware_sim.node import Node, config_from_args, main
+from firmware_sim.vehicle import StepRecord
+from firmware_sim.zenoh_publisher import ZenohPublisher, ZenohSettings
+from uavm_sitl.errors import UavmError
+from uavm_sitl.ports import Layout, free_layout, udp_port_free
+from uavm_sitl.protocol.zenoh_schema import (
+    CommandWrenchSample,
+    Kind,
+    PassivitySample,
+    Sample,
+    WrenchSample,
+    decode_header,
+    fields_of,
+    vehicle_keys,
+)
+from uavm_sitl.zenoh_client import TelemetryStream, open_session
+
+from .conftest import READY_TIMEOUT_S, WALL_SAFETY_S
+
+WALL = ("--env", "wall", "--set", "ENV_WALL_X=0.28")
+DT = 0.001  # SIM_DT's default
+KIND_OF: dict[type, Kind] = {WrenchSample: Kind.WRENCH, CommandWrenchSample: Kind.COMMAND_WRENCH,
+                             PassivitySample: Kind.PASSIVITY}  # fmt: skip
+Fields = tuple[float | int | bool, ...]
+
+
+# --- the reference: the same vehicle, in process ----------------------------------------------
+class _Recorder:
+    """Takes the publisher's place in an in-process Node: keeps every step's record."""
+
+    def __init__(self) -> None:
+        self.records: list[StepRecord] = []
+
+    def publish(self, record: StepRecord) -> None:
+        self.records.append(record)
+
+    def close(self) -> None:
+        pass
+
+
+def reference_records(args: tuple[str, ...], n_steps: int) -> list[StepRecord]:
+    """The first ``n_steps`` step records of an in-process Node with ``args`` and Zenoh off."""
+    node = Node(config_from_args([*args, "--zenoh-mode", "off", *free_layout().args()]))
+    try:
+        assert node.zenoh is None and node.readiness_line().endswith("; zenoh off")
+        recorder = _Recorder()
+        node.zenoh = recorder  # type: ignore[assignment]
+        for _ in range(n_steps):
+            node.step()
+    finally:
+        node.close()
+    return recorder.records
+
+
+def expected_fields(record: StepRecord, step: int) -> dict[Kind, Fields]:
+    """The record fields each key must carry for ``record`` (the schema's layout order)."""
+    p = record.ports
+    return {
+        Kind.WRENCH: (step, record.t, *record.contact_force.tolist(), 0.0, 0.0, 0.0),
+        Kind.COMMAND_WRENCH: (step, record.t, *record.eta_m.tolist()),
+        Kind.PASSIVITY: (step, record.t, record.E_obs_z, record.E_obs_w, record.D_z_pc, record.D_w_pc,
+                         p.port_energy_th, p.port_energy_uav, p.port_energy_m, p.port_energy_m_spring_damper,
+                         bool(record.pc_z_active), bool(record.pc_w_active)),
+    }  # fmt: skip
+
+
+# --- helpers ----------------------------------------------------------------------------------
+def collect(stream: TelemetryStream, done: Callable[[dict[Kind, list[Sample]]], bool]) -> dict[Kind, list[Sample]]:
+    """Samples by kind until ``done`` says enough (or the wall-clock safety net trips)."""
+    got: dict[Kind, list[Sample]] = {kind: [] for kind in Kind}
+    deadline = time.monotonic() + WALL_SAFETY_S
+    while not done(got):
+        assert time.monotonic() < deadline, f"stalled at {[len(v) for v in got.values()]} samples"
+        try:
+            sample = stream.get(timeout=1.0)
+        except TimeoutError:
+            continue
+        got[KIND_OF[type(sample)]].append(sample)
+    return got
+
+
+def assert_every_step(samples: list[Sample], first: int, last: int) -> None:
+    """One sample per step first..last: sequence numbers contiguous and equal to the step, t = k dT."""
+    steps = list(range(first, last + 1))
+    assert [s.seq for s in samples] == steps
+    assert [s.step for s in samples] == steps
+    assert [s.t for s in samples] == [k * DT for k in steps]
+
+
+def assert_match_reference(got: dict[Kind, list[Sample]], records: list[StepRecord]) -> None:
+    for kind, samples in got.items():
+        for s in samples:
+            assert fields_of(s) == expected_fields(records[s.step], s.step)[kind], (kind, s.step)
+
+
+def assert_non_trivial(got: dict[Kind, list[Sample]]) -> None:
+    wrenches = got[Kind.WRENCH]
+    assert any(s.force[0] < -1.0 for s in wrenches) and any(s.force == (0.0, 0.0, 0.0) for s in wrenches)
+    assert any(max(map(abs, s.eta_m)) > 0.1 for s in got[Kind.COMMAND_WRENCH])  # type: ignore[union-attr]
+    assert any(s.E_obs_w > 0.0 and s.port_energy_m != 0.0 for s in got[Kind.PASSIVITY])  # type: ignore[union-attr]
+
+
+class _PayloadSizes:
+    """A raw zenoh subscriber on the same session: the record count of every put, per kind."""
+
+    def __init__(self, session: Any, sysid: int) -> None:
+        self.counts: dict[Kind, list[int]] = {kind: [] for kind in Kind}
+        self._sub = session.declare_subscriber(vehicle_keys(sysid), self._on_sample)
+
+    def _on_sample(self, sample: Any) -> None:
+        header = decode_header(sample.payload.to_bytes())
+        self.counts[header.kind].append(header.count)
+
+    def close(self) -> None:
+        self._sub.undeclare()
+
+
+def _endpoint(ready_line: str, word: str = "listen") -> str:
+    m = re.search(rf"; zenoh {word} (tcp/127\.0\.0\.1:(\d+))", ready_line)
+    assert m is not None and int(m.group(2)) != 0, ready_line
+    return m.group(1)
+
+
+class _Vehicle:
+    """A firmware-sim process on ``layout`` (stderr to a file: a pipe could fill and block it)."""
+
+    def __init__(self, layout: Layout, *args: str) -> None:
+        self.sysid = layout.system_id
+        self._stderr: IO[str] = tempfile.TemporaryFile(mode="w+")  # noqa: SIM115 - lives as long as the process
+        cmd = [sys.executable, "-m", "firmware_sim.node", *layout.args(), *args]
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=self._stderr, text=True)
+        try:
+            self.ready_line = self._ready_line()
+        except BaseException:
+            self.stop()
+            raise
+
+    def _ready_line(self) -> str:
+        stdout = self.proc.stdout
+        assert stdout is not None
+        deadline = time.monotonic() + READY_TIMEOUT_S
+        while time.monotonic() < deadline and self.proc.poll() is None:
+            if select.select([stdout], [], [], 0.2)[0]:
+                line = stdout.readline()
+                if line.startswith("firmware-sim ready"):
+                    return line.strip()
+        raise AssertionError(f"firmware-sim did not become ready: {self.stop()[-2000:]}")
+
+    def stop(self) -> str:
+        """Kill the process if it still runs; its stderr."""
+        if self.proc.poll() is None:
+            self.proc.kill()
+        self.proc.wait(timeout=10)
+        if self.proc.stdout is not None:
+            self.proc.stdout.close()
+        self._stderr.seek(0)
+        err = self._stderr.read()
+        self._stderr.close()
+        return err
+
+
+@pytest.fixture
+def router() -> Iterator[str]:
+    """A zenoh router on a free loopback port (a Python session in router mode), its endpoint."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        endpoint = f"tcp/127.0.0.1:{s.getsockname()[1]}"
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"router"')
+    conf.insert_json5("listen/endpoints", f'["{endpoint}"]')
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    session = zenoh.open(conf)
+    try:
+        yield endpoint
+    finally:
+        session.close()
+
+
+# --- the vehicle process ------------------------------------------------------------------------
+def test_speed_1_publishes_every_step_in_its_own_put_with_the_vehicle_values() -> None:
+    vehicle = _Vehicle(free_layout(), *WALL, "--speed", "1")
+    sysid = vehicle.sysid
+    try:
+        with TelemetryStream(_endpoint(vehicle.ready_line), sysid) as stream:
+            sizes = _PayloadSizes(stream.session, sysid)
+            try:  # 5 s of simulation time on every key, from the first sample each received
+                got = collect(stream, lambda g: all(len(v) >= 5000 for v in g.values()))
+            finally:
+                sizes.close()
+            assert stream.errors == []
+    finally:
+        vehicle.stop()
+    got = {kind: samples[:5000] for kind, samples in got.items()}
+    for samples in got.values():
+        assert_every_step(samples, samples[0].step, samples[0].step + 4999)
+    assert_match_reference(got, reference_records(WALL, max(v[-1].step for v in got.values()) + 1))
+    assert_non_trivial(got)
+    assert all(set(c) == {1} for c in sizes.counts.values()), "at speed 1 every step is one put"
+
+
+def test_speed_max_batches_and_delivers_every_step_from_0_through_the_stop(router: str) -> None:
+    """Client mode through a router the subscriber joined first, so even step 0 is received.
+
+    9.99 s of simulation time are 9990 steps: 199 full batches of 50 and a last one of 40,
+    which only the flush at close delivers.
+    """
+    layout = free_layout()
+    with TelemetryStream(router, layout.system_id) as stream:
+        sizes = _PayloadSizes(stream.session, layout.system_id)
+        try:
+            vehicle = _Vehicle(layout, *WALL, "--speed", "max", "--duration", "9.99", "--zenoh-mode", "client",
+                               "--zenoh-connect", router)  # fmt: skip
+            try:
+                assert vehicle.ready_line.endswith(f"; speed max; zenoh connect {router}")
+                got = collect(stream, lambda g: all(v and v[-1].step >= 9989 for v in g.values()))
+                assert vehicle.proc.wait(timeout=WALL_SAFETY_S) == 0
+            finally:
+                err = vehicle.stop()
+        finally:
+            sizes.close()
+        assert "stopped at t = 9.990 s" in err
+        assert stream.errors == []
+    for samples in got.values():
+        assert_every_step(samples, 0, 9989)
+    assert_match_reference(got, reference_records(WALL, 9990))
+    assert_non_trivial(got)
+    for counts in sizes.counts.values():
+        assert counts == [50] * 199 + [40]
+
+
+def test_a_taken_listen_endpoint_fails_the_start_before_anything_binds(capsys: pytest.CaptureFixture[str]) -> None:
+    layout = free_layout()
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        endpoint = f"tcp/127.0.0.1:{taken.getsockname()[1]}"
+        code = main([*layout.args(), "--zenoh-listen", endpoint])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert f"firmware-sim: error: zenoh: cannot open a peer session listening on {endpoint}" in err
+    assert "in use" in err and "Traceback" not in err
+    assert udp_port_free(layout.gcs_local) and udp_port_free(layout.api_local)  # the links were never bound
+
+
+def test_an_unreachable_router_fails_the_start(capsys: pytest.CaptureFixture[str]) -> None:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        nobody = f"tcp/127.0.0.1:{s.getsockname()[1]}"  # bound, not listening: connections are refused
+        code = main([*free_layout().args(), "--zenoh-mode", "client", "--zenoh-connect", nobody])
+    assert code == 2
+    assert f"firmware-sim: error: zenoh: cannot connect to {nobody}" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("args", "reason"),
+    [(["--zenoh-mode", "client"], "client needs --zenoh-connect"),
+     (["--zenoh-mode", "off", "--zenoh-listen", "tcp/127.0.0.1:0"], "need --zenoh-mode peer or client"),
+     (["--zenoh-connect", "localhost:7447"], "not a Zenoh endpoint")],
+)  # fmt: skip
+def test_bad_zenoh_options_are_refused(args: list[str], reason: str, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("firmware-sim: error: ") and reason in err
+
+
+# --- the publisher and the client helper, in process ---------------------------------------------
+def test_the_client_fails_clearly_when_nobody_listens() -> None:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        nobody = f"tcp/127.0.0.1:{s.getsockname()[1]}"
+        with pytest.raises(UavmError, match=f"zenoh: cannot connect to {nobody}"):
+            open_session(nobody, timeout_s=0.3)
+    with pytest.raises(UavmError, match="not a Zenoh endpoint"):
+        TelemetryStream("127.0.0.1:7447", 1)
+
+
+def test_zenoh_failing_under_the_vehicle_is_logged_and_never_raises(caplog: pytest.LogCaptureFixture) -> None:
+    record = reference_records((), 1)[0]
+    publisher = ZenohPublisher(202, DT, ZenohSettings("peer"), batch_steps=1)
+    try:
+        publisher._session.close()  # zenoh fails at run time: every put raises ZError
+        with caplog.at_level("ERROR", logger="firmware_sim.zenoh"):
+            for _ in range(2):
+                publisher.publish(record)
+        assert publisher.failures == 6  # 3 keys x 2 steps, none raised
+        assert "put on uavm/202/arm/wrench failed" in caplog.text and caplog.text.count("Traceback") == 1
+    finally:
+        publisher.close()
+
+
+def test_a_stalled_subscriber_holds_the_publisher_back_and_loses_nothing() -> None:
+    """The subscriber reads nothing until the publisher has stopped making progress, then everything.
+
+    30000 steps in single-record puts; loopback buffers hold ~13000 of them, so the
+    publisher must wait (congestion control BLOCK) until the subscriber reads again.
+    With DROP, the steps published while the subscriber was stalled are lost.
+    """
+    records = reference_records((), 2)
+    n_steps = 30_000
+    progress = [0]  # steps published so far
+    publisher = ZenohPublisher(201, DT, ZenohSettings("peer"), batch_steps=1)
+    try:
+        stream = TelemetryStream(publisher.endpoint or "", 201, maxsize=64)  # a small queue: TCP holds the rest
+        try:
+            deadline = time.monotonic() + WALL_SAFETY_S
+            while not publisher.has_subscribers():  # the subscription reached the publisher
+                assert time.monotonic() < deadline, "subscriber never matched"
+                time.sleep(0.01)
+            got: list[Sample] = []
+            reader = threading.Thread(target=_read_after_stall, args=(stream, got, progress, n_steps))
+            reader.start()
+            for k in range(n_steps):
+                publisher.publish(dataclasses.replace(records[k % 2], t=k * DT))
+                progress[0] = k + 1
+            publisher.flush()
+            reader.join(timeout=2 * WALL_SAFETY_S)
+            assert not reader.is_alive()
+        finally:
+            stream.close()
+    finally:
+        publisher.close()
+    assert publisher.failures == 0 and stream.errors == []
+    by_kind = {kind: [s for s in got if KIND_OF[type(s)] is kind] for kind in Kind}
+    for samples in by_kind.values():
+        assert_every_step(samples, 0, n_steps - 1)
+
+
+STALLED_S = 0.1  # wall: the publisher made no progress for this long, so it waits for the subscriber
+
+
+def _read_after_stall(stream: TelemetryStream, got: list[Sample], progress: list[int], n_steps: int) -> None:
+    last, since = -1, time.monotonic()
+    while progress[0] < n_steps and time.monotonic() - since < STALLED_S:
+        if progress[0] != last:
+            last, since = progress[0], time.monotonic()
+        time.sleep(0.005)  # the subscriber is stalled: it polls the publisher's progress, reads nothing
+    deadline = time.monotonic() + 2 * WALL_SAFETY_S
+    while len(got) < 3 * n_steps and time.monotonic() < deadline:
+        try:
+            got.append(stream.get(timeout=3.0))
+        except TimeoutError:
+            if progress[0] >= n_steps:
+                return  # all published and nothing more arrives: some were lost
