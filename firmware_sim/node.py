@@ -26,6 +26,7 @@ are reported by STATUSTEXT, each distinct text at most once per
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
 import math
 import signal
@@ -59,6 +60,7 @@ from firmware_sim.vehicle import Vehicle
 from firmware_sim.zenoh_publisher import ZENOH_MODES, ZenohPublisher, ZenohSettings, check_settings, open_publisher
 from uavm_sitl.errors import ProtocolError, SimulationError, UavmError
 from uavm_sitl.params import ParamSet, parse_assignments
+from uavm_sitl.ports import zenoh_endpoint
 from uavm_sitl.protocol.dialect import load_dialect
 
 GCS_LOCAL_BASE = 18570
@@ -93,11 +95,18 @@ class NodeConfig:
     log_dir: Path | None = None
     replay_dir: Path | None = None  # inputs come from this log instead of the links
     duration_s: float | None = None  # stop after this much simulation time
-    zenoh: ZenohSettings = ZenohSettings()  # peer on tcp/127.0.0.1:<free port>; mode 'off': no zenoh at all
+    zenoh: ZenohSettings = ZenohSettings()  # peer on tcp/127.0.0.1:7447+N (zenoh_settings); 'off': no zenoh
 
     @property
     def system_id(self) -> int:
         return self.instance + 1
+
+    def zenoh_settings(self) -> ZenohSettings:
+        """The Zenoh settings, a peer listening on TCP 7447+N of loopback unless told otherwise."""
+        z = self.zenoh
+        if z.mode == "peer" and z.listen is None:
+            return dataclasses.replace(z, listen=zenoh_endpoint(self.instance))
+        return z
 
     def link_configs(self) -> tuple[LinkConfig, LinkConfig]:
         """(GCS, API) link: local bind address and default remote."""
@@ -119,7 +128,7 @@ class Node:
         self.vehicle = Vehicle(uavm, self.params, environment=config.env, ground=True, start=config.start)
         self.clock = SimClock(self.vehicle.dt)
         # before any MAVLink port binds: a zenoh endpoint that cannot be opened fails the start cleanly
-        self.zenoh: ZenohPublisher | None = open_publisher(self.system_id, self.vehicle.dt, config.zenoh, config.speed)
+        self.zenoh: ZenohPublisher | None = open_publisher(self.system_id, self.vehicle.dt, config.zenoh_settings(), config.speed)
         self.home = config.home
         self._sensed: Sensed = self.vehicle.sense()
         on_ground = config.start == "ground"
@@ -339,7 +348,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--api-port", type=int, default=None, help="remote port of the API link (default 14540+N)")
     p.add_argument("--zenoh-mode", choices=ZENOH_MODES, default="peer",
                    help="Zenoh telemetry: peer (listen, no router), client (to --zenoh-connect), off (default peer)")
-    p.add_argument("--zenoh-listen", metavar="ENDPOINT", help="peer listen endpoint (default tcp/127.0.0.1:<free port>)")
+    p.add_argument("--zenoh-listen", metavar="ENDPOINT",
+                   help="peer listen endpoint (default tcp/127.0.0.1:7447+N; tcp/127.0.0.1:0 for any free port)")
     p.add_argument("--zenoh-connect", metavar="ENDPOINT", help="Zenoh router to connect to, e.g. tcp/127.0.0.1:7447")
     return p
 

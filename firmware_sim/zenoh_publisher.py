@@ -310,7 +310,9 @@ def _open_session(settings: ZenohSettings) -> tuple[Any, str | None]:
             if i + 1 < len(candidates) and "in use" in str(exc):
                 continue  # the probed port was taken in between: try another
             via = "" if settings.connect is None else f" connected to {settings.connect}"
-            raise UavmError(f"zenoh: cannot open a peer session listening on {endpoint}{via}: {exc}") from None
+            hint = " (taken: another vehicle with this --instance? --zenoh-listen tcp/127.0.0.1:0 takes any free port)"
+            hint = hint if "in use" in str(exc) else ""
+            raise UavmError(f"zenoh: cannot open a peer session listening on {endpoint}{via}{hint}: {exc}") from None
     raise AssertionError("unreachable")
 
 
