@@ -1,0 +1,77 @@
+"""Where the ground client finds a vehicle: connection URLs for MAVSDK and pymavlink, and its Zenoh endpoint.
+
+One URL syntax on the command line (``--connect``), MAVSDK's: ``udpin://HOST:PORT``
+(listen; the vehicle sends there), ``udpout://HOST:PORT`` (send to a vehicle's
+port), ``tcpout://HOST:PORT``, ``serial:///dev/ttyUSB0:57600``. The default is the
+API link of instance 0 as PX4 lays it out: ``udpin://0.0.0.0:14540``.
+:func:`pymavlink_url` turns one into pymavlink's ``udpin:HOST:PORT`` form.
+
+Zenoh: a vehicle of system id S listens on ``tcp/127.0.0.1:7447+(S-1)`` unless it
+was started otherwise (:func:`uavm_sitl.ports.zenoh_endpoint`); ``--zenoh
+ENDPOINT`` overrides it.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+from uavm_sitl.errors import UavmError
+from uavm_sitl.ports import zenoh_endpoint
+
+DEFAULT_CONNECT = "udpin://0.0.0.0:14540"
+_URL = re.compile(r"^(udpin|udpout|tcpout|tcpin)://([^:/\s]*):(\d{1,5})$")
+_SERIAL = re.compile(r"^serial://(/[^:\s]+)(?::(\d+))?$")
+_PYMAVLINK_SCHEMES = {"udpin": "udpin", "udpout": "udpout", "tcpout": "tcp", "tcpin": "tcpin"}
+
+
+@dataclass(frozen=True)
+class Endpoint:
+    """A parsed ``--connect`` URL."""
+
+    scheme: str  # udpin, udpout, tcpout, tcpin, serial
+    host: str  # or the device path for serial
+    port: int  # or the baud rate for serial (0: the device's default)
+
+    @property
+    def mavsdk_url(self) -> str:
+        if self.scheme == "serial":
+            return f"serial://{self.host}:{self.port}" if self.port else f"serial://{self.host}"
+        return f"{self.scheme}://{self.host}:{self.port}"
+
+    @property
+    def pymavlink_url(self) -> str:
+        if self.scheme == "serial":
+            return self.host
+        return f"{_PYMAVLINK_SCHEMES[self.scheme]}:{self.host}:{self.port}"
+
+
+def parse_connect(url: str) -> Endpoint:
+    """The endpoint of ``url``; UavmError naming the accepted forms."""
+    match = _URL.match(url.strip())
+    if match:
+        scheme, host, port = match.group(1), match.group(2) or "0.0.0.0", int(match.group(3))
+        if not 1 <= port <= 65535:
+            raise UavmError(f"--connect {url!r}: port must be 1..65535")
+        return Endpoint(scheme, host, port)
+    serial = _SERIAL.match(url.strip())
+    if serial:
+        return Endpoint("serial", serial.group(1), int(serial.group(2) or 0))
+    raise UavmError(
+        f"--connect {url!r} is not a connection URL: use udpin://HOST:PORT, udpout://HOST:PORT, tcpout://HOST:PORT"
+        " or serial:///dev/DEVICE:BAUD (default udpin://0.0.0.0:14540)"
+    )
+
+
+def pymavlink_url(url: str) -> str:
+    """``url`` (MAVSDK syntax) in pymavlink's syntax."""
+    return parse_connect(url).pymavlink_url
+
+
+def vehicle_zenoh_endpoint(system_id: int, override: str | None = None) -> str:
+    """The Zenoh endpoint of the vehicle with ``system_id``: ``override`` or the per-instance default."""
+    if override:
+        return override
+    if not 1 <= system_id <= 255:
+        raise UavmError(f"system id {system_id} out of range 1..255")
+    return zenoh_endpoint(system_id - 1)
