@@ -7,10 +7,7 @@ always killed in the fixture's finalizer.
 
 from __future__ import annotations
 
-import select
 import subprocess
-import sys
-import tempfile
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -19,7 +16,7 @@ from typing import Any
 import pytest
 from pymavlink import mavutil
 
-from uavm_sitl import ports
+from uavm_sitl import ports, testing
 from uavm_sitl.protocol.dialect import install_for_mavutil
 
 # The vehicle's own dialect (common.xml + UAVM_* messages), so clients decode UAVM_EE_STATE & co.
@@ -30,24 +27,30 @@ WALL_SAFETY_S = 15.0  # wall: no single wait may exceed this, whatever the simul
 GCS_LOCAL_BASE = ports.GCS_LOCAL_BASE
 
 
-def free_layout() -> tuple[int, int]:
-    """(instance, gcs_port) whose four UDP ports are all free."""
-    layout = ports.free_layout()
-    return layout.instance, layout.gcs_port
-
-
 @dataclass
 class Sim:
-    """A running vehicle and a pymavlink client listening on its GCS link."""
+    """A running vehicle (:mod:`uavm_sitl.testing`, the plugin users get) and a pymavlink client on its GCS link."""
 
-    proc: subprocess.Popen[str]
-    instance: int
-    gcs_port: int
+    vehicle: testing.RunningVehicle
     mav: Any
-    ready_line: str
-    stderr_file: Any = None  # the process's stderr (a temporary file)
     sim_ms: int = 0  # latest time_boot_ms seen
     seen: list[Any] = field(default_factory=list)  # STATUSTEXTs received
+
+    @property
+    def proc(self) -> subprocess.Popen[str]:
+        return self.vehicle.process
+
+    @property
+    def instance(self) -> int:
+        return self.vehicle.instance
+
+    @property
+    def gcs_port(self) -> int:
+        return self.vehicle.layout.gcs_port
+
+    @property
+    def ready_line(self) -> str:
+        return self.vehicle.ready_line
 
     @property
     def sysid(self) -> int:
@@ -95,8 +98,7 @@ class Sim:
 
     def stderr(self) -> str:
         """What the process wrote to its stderr so far."""
-        self.stderr_file.seek(0)
-        return str(self.stderr_file.read())
+        return self.vehicle.stderr()
 
     def texts(self) -> list[str]:
         """Every STATUSTEXT received so far, chunked ones (MAVLink 2 ``id`` != 0) joined in order."""
@@ -126,19 +128,14 @@ class Sim:
 
 
 def start_sim(*extra: str, speed: str = "10") -> Sim:
-    instance, gcs_port = free_layout()
-    mav = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs_port}", source_system=245, source_component=190)
-    cmd = [sys.executable, "-m", "firmware_sim.node", "--instance", str(instance), "--gcs-port", str(gcs_port),
-           "--speed", speed, *extra]  # fmt: skip
-    stderr = tempfile.TemporaryFile(mode="w+")  # a file, not a pipe: a long run must never block on its log
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=stderr, text=True)
+    """A vehicle started by :func:`uavm_sitl.testing.start_vehicle` (``extra`` appended to its command line)."""
+    vehicle = testing.start_vehicle(speed=speed, extra_args=extra)
     try:
-        ready = _ready_line(proc, stderr)
+        mav = mavutil.mavlink_connection(vehicle.gcs_url, source_system=245, source_component=190)
     except BaseException:
-        mav.close()
-        stderr.close()
+        _stop(vehicle)
         raise
-    sim = Sim(proc, instance, gcs_port, mav, ready, stderr)
+    sim = Sim(vehicle, mav)
     try:
         sim.wait_for("HEARTBEAT")  # the udpin client learns the vehicle's address from it
     except BaseException:
@@ -147,30 +144,17 @@ def start_sim(*extra: str, speed: str = "10") -> Sim:
     return sim
 
 
-def _ready_line(proc: subprocess.Popen[str], stderr: Any) -> str:
-    assert proc.stdout is not None
-    deadline = time.monotonic() + READY_TIMEOUT_S
-    while time.monotonic() < deadline:
-        ready, _, _ = select.select([proc.stdout], [], [], 0.2)
-        if ready:
-            line = proc.stdout.readline()
-            if line.startswith("firmware-sim ready"):
-                return line.strip()
-            if not line and proc.poll() is not None:
-                break
-    proc.kill()
-    proc.wait(timeout=5)
-    stderr.seek(0)
-    raise AssertionError(f"firmware-sim did not become ready: {stderr.read()[-2000:]}")
+def _stop(vehicle: testing.RunningVehicle) -> None:
+    if vehicle.process.poll() is None:
+        vehicle.process.kill()
+    vehicle.process.wait(timeout=10)
+    if vehicle.process.stdout is not None:
+        vehicle.process.stdout.close()
+    vehicle._stderr.close()
 
 
 def stop_sim(sim: Sim) -> None:
-    if sim.proc.poll() is None:
-        sim.proc.kill()
-    sim.proc.wait(timeout=10)
-    if sim.proc.stdout is not None:
-        sim.proc.stdout.close()
-    sim.stderr_file.close()
+    _stop(sim.vehicle)
     sim.mav.close()
 
 

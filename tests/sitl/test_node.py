@@ -35,7 +35,7 @@ def test_readiness_line_names_both_links(sim: Sim) -> None:
     line = sim.ready_line
     assert f"sysid {sim.sysid}" in line
     assert f"gcs listen udp:0.0.0.0:{18570 + sim.instance} send udp:127.0.0.1:{sim.gcs_port}" in line
-    assert f"api listen udp:0.0.0.0:{14580 + sim.instance} send udp:127.0.0.1:{14540 + sim.instance}" in line
+    assert f"api listen udp:0.0.0.0:{14580 + sim.instance} send udp:127.0.0.1:{sim.vehicle.api_port}" in line
 
 
 def test_heartbeat_fields_and_rate(sim: Sim) -> None:
