@@ -43,7 +43,6 @@ import math
 import struct
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from enum import IntEnum
 from importlib import resources
 from pathlib import Path
 from typing import Any, ClassVar, Literal, Protocol
@@ -53,6 +52,7 @@ import yaml
 
 from uavm_sitl.errors import ParameterError, UavmError
 from uavm_sitl.params import PARAMETERS
+from uavm_sitl.protocol.mission_items import GLOBAL_XY_SCALE, LOCAL_XY_SCALE, MavCmd, MavFrame
 
 FORMAT_VERSION = 1
 Frame = Literal["enu", "ned"]
@@ -67,34 +67,9 @@ MAX_ITEMS = 1000
 MAX_HORIZONTAL_M = 1000.0
 MAX_UP_M = 500.0
 INT32_MAX = 2**31 - 1
-_LOCAL_XY_SCALE = 1e4  # m * 1e4 (MISSION_ITEM_INT, local frames and the EE item)
-_GLOBAL_XY_SCALE = 1e7  # degE7
 _MAX_FILE_BYTES = 1 << 20
 _MAX_NODES = 200_000  # YAML nodes after alias expansion (a "billion laughs" file stops here)
 _MAX_DEPTH = 32
-
-
-class MavFrame(IntEnum):
-    """MAV_FRAME values of mission items (common.xml), those the vehicle accepts."""
-
-    GLOBAL = 0
-    LOCAL_NED = 1
-    MISSION = 2
-    GLOBAL_RELATIVE_ALT = 3
-    GLOBAL_INT = 5
-    GLOBAL_RELATIVE_ALT_INT = 6
-
-
-class MavCmd(IntEnum):
-    """MAV_CMD values of mission items (common.xml and the UAV-M dialect, uavm.xml)."""
-
-    NAV_WAYPOINT = 16
-    NAV_LOITER_TIME = 19
-    NAV_RETURN_TO_LAUNCH = 20
-    NAV_LAND = 21
-    NAV_TAKEOFF = 22
-    DO_CHANGE_SPEED = 178
-    UAVM_EE_SETPOINT = 56000
 
 
 _GLOBAL_FRAMES = frozenset({MavFrame.GLOBAL, MavFrame.GLOBAL_INT, MavFrame.GLOBAL_RELATIVE_ALT, MavFrame.GLOBAL_RELATIVE_ALT_INT})
@@ -634,10 +609,10 @@ class _Positions:
 
     def xy(self, north: float, east: float) -> tuple[int, int]:
         if self.frame == MavFrame.LOCAL_NED:
-            return (round(north * _LOCAL_XY_SCALE), round(east * _LOCAL_XY_SCALE))
+            return (round(north * LOCAL_XY_SCALE), round(east * LOCAL_XY_SCALE))
         assert self.home is not None
         g = self.home.geodetic_from_enu(east, north, 0.0)
-        return (round(g.lat_deg * _GLOBAL_XY_SCALE), round(g.lon_deg * _GLOBAL_XY_SCALE))
+        return (round(g.lat_deg * GLOBAL_XY_SCALE), round(g.lon_deg * GLOBAL_XY_SCALE))
 
     def z(self, up: float) -> float:
         return _f32(-up) if self.frame == MavFrame.LOCAL_NED else _f32(up)
@@ -713,7 +688,7 @@ def _encode(plan: MissionPlan, item: Item, seq: int, positions: _Positions, hold
     return ItemFields(
         frame=MavFrame.MISSION, command=MavCmd.UAVM_EE_SETPOINT, param1=_f32(item.hold_s),
         param2=_f32_within(roll, _EE_ROLL_YAW_BOUND), param3=_f32_within(pitch, _EE_PITCH_BOUND),
-        param4=_f32_within(yaw, _EE_ROLL_YAW_BOUND), x=round(item.x * _LOCAL_XY_SCALE), y=round(item.y * _LOCAL_XY_SCALE),
+        param4=_f32_within(yaw, _EE_ROLL_YAW_BOUND), x=round(item.x * LOCAL_XY_SCALE), y=round(item.y * LOCAL_XY_SCALE),
         z=_f32(item.z), **base,
     )  # fmt: skip
 
@@ -809,7 +784,7 @@ class _Decoder:
             special = {-1.0: "keep", -2.0: "default"}.get(f.param2)
             return Speed(special if special is not None else _nice_f32(f.param2), autocontinue)
         return EndEffector(
-            f.x / _LOCAL_XY_SCALE, f.y / _LOCAL_XY_SCALE, _nice_f32(f.z),
+            f.x / LOCAL_XY_SCALE, f.y / LOCAL_XY_SCALE, _nice_f32(f.z),
             self._ee_angle(f.param2, _EE_ROLL_YAW_BOUND), self._ee_angle(f.param3, _EE_PITCH_BOUND),
             self._ee_angle(f.param4, _EE_ROLL_YAW_BOUND), self._time(f.param1), autocontinue,
         )  # fmt: skip
@@ -858,7 +833,7 @@ class _Decoder:
     def _position(self, mav_frame: MavFrame, f: ItemFields, *, altitude: bool = True) -> tuple[float, float, float]:
         """(x, y, z) in the plan's frame of an item's x/y/z."""
         if mav_frame == MavFrame.LOCAL_NED:
-            north, east = f.x / _LOCAL_XY_SCALE, f.y / _LOCAL_XY_SCALE
+            north, east = f.x / LOCAL_XY_SCALE, f.y / LOCAL_XY_SCALE
         else:
             north, east = self._north_east(f)
         up = self._up(mav_frame, f.z) if altitude else 0.0
@@ -867,12 +842,12 @@ class _Decoder:
     def _north_east(self, f: ItemFields) -> tuple[float, float]:
         home = self.home
         assert home is not None
-        lat, lon = f.x / _GLOBAL_XY_SCALE, f.y / _GLOBAL_XY_SCALE
+        lat, lon = f.x / GLOBAL_XY_SCALE, f.y / GLOBAL_XY_SCALE
         if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
             raise MissionValueError(("x",), f"latitude/longitude {lat:.7f}, {lon:.7f} deg out of range")
         east, north, _ = home.enu_from_geodetic(lat, lon, home.alt_amsl_m)
-        north = _nicest(north, lambda c: round(home.geodetic_from_enu(0.0, c, 0.0).lat_deg * _GLOBAL_XY_SCALE), f.x)
-        east = _nicest(east, lambda c: round(home.geodetic_from_enu(c, 0.0, 0.0).lon_deg * _GLOBAL_XY_SCALE), f.y)
+        north = _nicest(north, lambda c: round(home.geodetic_from_enu(0.0, c, 0.0).lat_deg * GLOBAL_XY_SCALE), f.x)
+        east = _nicest(east, lambda c: round(home.geodetic_from_enu(c, 0.0, 0.0).lon_deg * GLOBAL_XY_SCALE), f.y)
         return (north, east)
 
 

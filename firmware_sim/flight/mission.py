@@ -77,6 +77,7 @@ from firmware_sim.mavlink.home import Home
 from uavm_sitl.errors import ProtocolError
 from uavm_sitl.params import PARAMETERS
 from uavm_sitl.protocol import frames
+from uavm_sitl.protocol.mission_items import GLOBAL_XY_SCALE, LOCAL_XY_SCALE, MavCmd, MavFrame
 
 if TYPE_CHECKING:
     from firmware_sim.flight.setpoint import Target
@@ -103,29 +104,6 @@ class MavMissionResult(IntEnum):
     OPERATION_CANCELLED = 15
 
 
-class MavFrame(IntEnum):
-    """The MAV_FRAME values mission items may use here (common.xml)."""
-
-    GLOBAL = 0
-    LOCAL_NED = 1
-    MISSION = 2
-    GLOBAL_RELATIVE_ALT = 3
-    GLOBAL_INT = 5
-    GLOBAL_RELATIVE_ALT_INT = 6
-
-
-class MavCmd(IntEnum):
-    """The supported MAV_CMD values (common.xml, and the UAV-M dialect's uavm.xml)."""
-
-    NAV_WAYPOINT = 16
-    NAV_LOITER_TIME = 19
-    NAV_RETURN_TO_LAUNCH = 20
-    NAV_LAND = 21
-    NAV_TAKEOFF = 22
-    DO_CHANGE_SPEED = 178
-    UAVM_EE_SETPOINT = 56000
-
-
 MISSION_TYPE_MISSION = 0
 #: Items a mission may hold (MAV_MISSION_NO_SPACE beyond).
 MAX_ITEMS = 1000
@@ -149,8 +127,6 @@ _FRAMES_OF: dict[int, frozenset[MavFrame]] = {
     MavCmd.DO_CHANGE_SPEED: _ANY_FRAME,
     MavCmd.UAVM_EE_SETPOINT: frozenset({MavFrame.MISSION}),
 }
-_GLOBAL_XY_SCALE = 1e7  # degE7
-_LOCAL_XY_SCALE = 1e4  # m * 1e4, as MISSION_ITEM_INT defines for local frames
 _R = MavMissionResult
 
 
@@ -215,9 +191,9 @@ def xy_scale(frame: int, command: int) -> float:
     end-effector item (whose x/y are metres in {f}), 1 otherwise (PX4 rounds them).
     """
     if command == MavCmd.UAVM_EE_SETPOINT or frame == MavFrame.LOCAL_NED:
-        return _LOCAL_XY_SCALE
+        return LOCAL_XY_SCALE
     if frame in GLOBAL_FRAMES:
-        return _GLOBAL_XY_SCALE
+        return GLOBAL_XY_SCALE
     return 1.0
 
 
@@ -301,7 +277,7 @@ def _end_effector(item: MissionItem, frame: MavFrame, home: Home) -> MissionItem
     for index, name, value, bound in ((2, "roll", roll, math.pi), (3, "pitch", pitch, max_pitch), (4, "yaw", yaw, math.pi)):
         if not (math.isfinite(value) and abs(value) <= bound):
             raise MissionRejected(_R(_R.INVALID_PARAM1 + index - 1), item.seq, f"end-effector {name} {value!r} rad outside +-{bound:.3f}")
-    position = (item.x / _LOCAL_XY_SCALE, item.y / _LOCAL_XY_SCALE, item.z)
+    position = (item.x / LOCAL_XY_SCALE, item.y / LOCAL_XY_SCALE, item.z)
     for result, name, value in zip((_R.INVALID_PARAM5_X, _R.INVALID_PARAM6_Y, _R.INVALID_PARAM7), "xyz", position, strict=True):
         if not (math.isfinite(value) and abs(value) <= EE_MAX_OFFSET_M):
             raise MissionRejected(result, item.seq, f"end-effector {name} {value!r} m outside +-{EE_MAX_OFFSET_M:g} m of the CoM")
@@ -355,8 +331,8 @@ def _is_here(item: MissionItem, frame: MavFrame) -> bool:
 def _horizontal(item: MissionItem, frame: MavFrame, home: Home) -> tuple[float, float]:
     """(east, north) in m rel. home of x/y."""
     if frame == MavFrame.LOCAL_NED:
-        return (item.y / _LOCAL_XY_SCALE, item.x / _LOCAL_XY_SCALE)
-    lat, lon = item.x / _GLOBAL_XY_SCALE, item.y / _GLOBAL_XY_SCALE
+        return (item.y / LOCAL_XY_SCALE, item.x / LOCAL_XY_SCALE)
+    lat, lon = item.x / GLOBAL_XY_SCALE, item.y / GLOBAL_XY_SCALE
     if not -90.0 <= lat <= 90.0:
         raise MissionRejected(_R.INVALID_PARAM5_X, item.seq, f"latitude {lat:.7f} deg out of range")
     if not -180.0 <= lon <= 180.0:
