@@ -14,7 +14,7 @@ $(BIN)/uavm-sitl: pyproject.toml
 setup: $(BIN)/uavm-sitl
 
 demo: setup
-	$(BIN)/uavm-sitl scenario wall --out runs/wall
+	$(BIN)/uavm-sitl demo
 
 test: setup
 	$(BIN)/python -m pytest -q

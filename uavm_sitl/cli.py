@@ -4,6 +4,7 @@
     uavm-sitl params [--json]               the parameter registry with units and bounds
     uavm-sitl scenario NAME [--out DIR] [--duration S] [--set KEY=VALUE ...]
     uavm-sitl bench [--json] [--steps N] [--vehicle [--vehicle-seconds S] [--vehicle-runs N]]
+    uavm-sitl demo [--speed X|max]
 
 User errors (unknown scenario or parameter, invalid value, unwritable output)
 print one line and exit with code 2; no stack trace.
@@ -49,6 +50,8 @@ def _build_parser() -> argparse.ArgumentParser:
     p_bench.add_argument("--vehicle", action="store_true", help="also time firmware-sim --speed max (MAVLink + Zenoh)")
     p_bench.add_argument("--vehicle-seconds", type=float, default=20.0, help="simulated seconds per vehicle run (default 20)")
     p_bench.add_argument("--vehicle-runs", type=int, default=3, help="vehicle runs; the median is reported (default 3)")
+    p_demo = sub.add_parser("demo", help="fly the wall task end to end: vehicle, mission, recording, report in runs/")
+    p_demo.add_argument("--speed", default="max", help="the vehicle's simulation speed (default max)")
     return parser
 
 
@@ -213,7 +216,23 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
-_COMMANDS = {"model": _cmd_model, "params": _cmd_params, "scenario": _cmd_scenario, "bench": _cmd_bench}
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from firmware_sim.mavlink.clock import parse_speed
+    from uavm_sitl.demo import run_demo
+
+    parse_speed(args.speed)  # a bad value fails before anything starts
+    run = run_demo(Path.cwd(), args.speed)
+    metrics = json.loads((run / "report" / "metrics.json").read_text())
+    contact = metrics.get("first_contact_time_s")
+    print(f"uavm-sitl demo: first contact at {contact:.3f} s, UAV pushed back {metrics['max_uav_position_deviation_m']:.3f} m,"
+          f" PC active {metrics['pc_z_active_steps'] + metrics['pc_w_active_steps']} steps" if contact is not None
+          else "uavm-sitl demo: no contact recorded")  # fmt: skip
+    print(run)
+    return 0
+
+
+_COMMANDS = {"model": _cmd_model, "params": _cmd_params, "scenario": _cmd_scenario, "bench": _cmd_bench,
+             "demo": _cmd_demo}  # fmt: skip
 
 if __name__ == "__main__":
     sys.exit(main())

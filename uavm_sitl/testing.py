@@ -126,8 +126,26 @@ def vehicle_command(
     return [*cmd, *extra_args]
 
 
+#: Attempts to start on fresh ports when another process took one between the probe and the bind.
+START_ATTEMPTS = 3
+
+
 def start_vehicle(**settings: Any) -> RunningVehicle:
     """Start ``firmware-sim`` on free ports and wait until it is ready (keywords: :func:`vehicle_command`)."""
+    for attempt in range(START_ATTEMPTS):
+        try:
+            return _start_once(settings)
+        except _PortTaken:
+            if attempt == START_ATTEMPTS - 1:
+                raise
+    raise AssertionError("unreachable")
+
+
+class _PortTaken(UavmError):
+    """The vehicle could not bind a port that was free a moment before."""
+
+
+def _start_once(settings: dict[str, Any]) -> RunningVehicle:
     layout = ports.free_layout()
     api_port = _free_udp_port(exclude={layout.gcs_port, layout.gcs_local, layout.api_local})
     cmd = vehicle_command(layout, api_port, **settings)
@@ -181,7 +199,8 @@ def _readiness_line(process: subprocess.Popen[str], stderr: IO[str]) -> str:
             break
     stderr.seek(0)
     log = stderr.read().strip()[-2000:]
-    raise UavmError(f"firmware-sim did not become ready (exit {process.poll()}): {log}")
+    error = _PortTaken if "cannot bind" in log or "in use" in log else UavmError
+    raise error(f"firmware-sim did not become ready (exit {process.poll()}): {log}")
 
 
 # --- the pytest plugin --------------------------------------------------------------

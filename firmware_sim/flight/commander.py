@@ -260,6 +260,9 @@ class Commander:
             raise ProtocolError(f"mode {mode.label} not supported")
 
     def _enter(self, mode: Px4Mode, task: Task) -> None:
+        cut_short = isinstance(self._task, Takeoff) and not self._task.done and not self.landed
+        if cut_short and not isinstance(task, (Takeoff, Land, ReturnToLaunch)):
+            self._x_e = self._x_e_flight  # a takeoff cut short (goto, hold, offboard, mission) unfolds the arm too
         self.mode = mode
         self._task = task
         self._failsafe.offboard_lost = False if mode == Px4Mode.OFFBOARD else self._failsafe.offboard_lost

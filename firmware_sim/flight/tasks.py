@@ -13,9 +13,11 @@ Every task has ``update(pose) -> Target`` and a ``done`` flag:
   slides towards the goal at that speed. Done within its acceptance radius.
 - :class:`Takeoff`: the set-point climbs at MPC_TKO_SPEED from where the vehicle
   stands to the takeoff altitude; done within :data:`ALTITUDE_TOLERANCE_M` of it.
-- :class:`Land`: over the landing point first, then the set-point descends at
-  MPC_LAND_SPEED until it is :data:`LAND_PRESS_M` below the ground, so the gear is
-  pressed down while the land detector decides; done once landed.
+- :class:`Land`: over the landing point first (settled there for
+  :data:`LAND_SETTLE_S`), then the set-point descends at MPC_LAND_SPEED until it is
+  :data:`LAND_PRESS_M` below the ground, so the gear is pressed down while the land
+  detector decides; the descent pauses while the UAV drifts off the point above
+  :data:`LAND_GUARD_MIN_UP_M`; done once landed.
 - :class:`ReturnToLaunch`: climb to RTL_RETURN_ALT, fly home, land.
 
 Positions are ENU in {g} relative to home (m); yaw is ENU (rad).
@@ -35,6 +37,13 @@ ALTITUDE_TOLERANCE_M = 0.2
 LAND_PRESS_M = 0.3
 #: Land flies over its landing point first when it is farther than this (m).
 LAND_HORIZONTAL_TOLERANCE_M = 0.5
+#: Below this height (m) above the ground a landing keeps descending even when it drifted off its point: on
+#: the gear the UAV cannot slide back, and a set-point frozen there never presses the gear enough for the
+#: land detector, so the landing would never end.
+LAND_GUARD_MIN_UP_M = 1.5
+#: Land descends once the UAV has stayed over its point this long (s): the paper's position loop swings
+#: through a new set-point before it settles, and a descent started on the swing lands off the point.
+LAND_SETTLE_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -135,7 +144,10 @@ class Land:
         self._approach = Slide(start, over, None, dt)
         self._over = over
         self._descent = Slide(over, Target(east, north, ground_up - LAND_PRESS_M, start.yaw), descent_speed, dt)
-        self._descending = math.hypot(start.east - east, start.north - north) <= LAND_HORIZONTAL_TOLERANCE_M
+        self._descending = False
+        self._settle_steps = round(LAND_SETTLE_S / dt)
+        self._settled = 0  # consecutive steps over the point
+        self._guard_up = ground_up + LAND_GUARD_MIN_UP_M
         self.done = False
 
     @property
@@ -148,10 +160,10 @@ class Land:
         off = math.hypot(pose.east - self._over.east, pose.north - self._over.north)
         if not self._descending:
             target = self._approach.advance()
-            if off <= LAND_HORIZONTAL_TOLERANCE_M:
-                self._descending = True
+            self._settled = self._settled + 1 if off <= LAND_HORIZONTAL_TOLERANCE_M else 0
+            self._descending = self._settled >= self._settle_steps or pose.landed
             return target
-        if off > LAND_HORIZONTAL_TOLERANCE_M and not pose.landed:  # drifted off: wait at this height until back over the point
+        if off > LAND_HORIZONTAL_TOLERANCE_M and not pose.landed and pose.up > self._guard_up:  # drifted off: wait until back
             return self._descent.point
         return self._descent.advance()
 

@@ -129,7 +129,8 @@ def test_takeoff_from_the_ground_climbs_at_the_takeoff_speed_then_holds() -> Non
 def test_land_descends_and_disarms_after_touchdown() -> None:
     f = Flight(MPC_LAND_SPEED=0.5, COM_DISARM_LAND=2.0)
     f.commander.land(None, None)
-    assert f.step(1000).up == pytest.approx(2.5)
+    assert f.step(1000).up == pytest.approx(3.0)  # settling over the point (LAND_SETTLE_S)
+    assert f.step(1000).up == pytest.approx(2.5, abs=1e-3)
     with pytest.raises(ProtocolError, match="in the air"):
         f.commander.disarm()
     f.step(6000)

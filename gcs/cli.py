@@ -1,0 +1,84 @@
+"""``uavm-gcs``: the ground client of UAV-M SITL, on the command line.
+
+Every command takes ``--connect URL`` (default the API link of instance 0,
+``udpin://0.0.0.0:14540``; :mod:`gcs.endpoints`), ``--timeout S`` (wall seconds to
+find the vehicle) and, where its output is data, ``--json``. Each command lives in
+its own module, which adds its sub-parser in ``register(subparsers, common)`` and
+runs as ``args.run(args) -> exit code``:
+
+- :mod:`gcs.commands` -- status, arm, disarm, takeoff, land, hold, rtl, goto, ee, params, mission
+- :mod:`gcs.monitor` -- monitor (live terminal view of MAVLink and Zenoh)
+- :mod:`gcs.record` -- record (tlog + MCAP), report (figures and metrics from a recording)
+
+Exit codes: 0 done; 1 the vehicle failed what it was asked (a mission that did
+not finish, a set-point not reached in time); 2 a usage error, no vehicle within
+the timeout, a refused command (with the vehicle's reason) or a rejected mission
+file (with its line), always one line on stderr and no stack trace; 130 Ctrl-C.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+from typing import NoReturn
+
+from gcs.endpoints import DEFAULT_CONNECT
+from gcs.errors import VehicleFailed
+from uavm_sitl.errors import UavmError
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+DEFAULT_TIMEOUT_S = 10.0
+COMMAND_MODULES = ("gcs.commands", "gcs.monitor", "gcs.record")
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (exit 2)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
+
+
+def common_options() -> argparse.ArgumentParser:
+    """The options every command takes (a parent parser)."""
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--connect", default=DEFAULT_CONNECT, metavar="URL",
+                        help=f"vehicle connection (default {DEFAULT_CONNECT}, the API link of instance 0)")
+    common.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT_S, metavar="S",
+                        help=f"wall seconds to wait for the vehicle (default {DEFAULT_TIMEOUT_S:g})")
+    common.add_argument("--zenoh", metavar="ENDPOINT",
+                        help="the vehicle's Zenoh endpoint (default tcp/127.0.0.1:7447+sysid-1)")  # fmt: skip
+    return common
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="uavm-gcs", description="Ground client of UAV-M SITL: commands, missions, monitor, recording.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
+    common = common_options()
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).register(sub, common)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``uavm-gcs``."""
+    args = build_parser().parse_args(argv)
+    if not args.timeout > 0:
+        print("uavm-gcs: error: --timeout must be > 0", file=sys.stderr)
+        return EXIT_USAGE
+    try:
+        return int(args.run(args))
+    except VehicleFailed as exc:
+        print(f"uavm-gcs: failed: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    except UavmError as exc:
+        print(f"uavm-gcs: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("uavm-gcs: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+if __name__ == "__main__":
+    sys.exit(main())
