@@ -32,6 +32,13 @@ The vehicle may restart while recording: its clock going back (or a Zenoh sequen
 number going back) starts a new run, the Zenoh subscription is renewed at once, and
 log time continues (see :mod:`gcs.recording`).
 
+Cost, measured on the project's 2-core machine: the recorder takes about 0.15 CPU
+seconds per simulated second when the vehicle batches its Zenoh samples (``--speed``
+5 and more) and 0.35 at 1x (a Python callback per sample and key, of which a bare
+zenoh subscriber costs 0.16); files grow by about 15 MB (MCAP) and 0.8 MB (tlog) per
+simulated minute. The vehicle's Zenoh publishers block rather than drop, so a
+recorder that cannot keep up slows the simulation down instead of losing samples.
+
 ``uavm-gcs report RECORDING --out DIR``: :mod:`gcs.report`.
 """
 

@@ -47,6 +47,9 @@ most Zenoh samples):
   ``tau_uav_*_Nm``; the PO budgets do not include the set-point credit of a UAV
   set-point change (PO_SP_CREDIT), so ``E_z0_J`` of a free flight differs.
 
+``wall_time_s`` in metrics.json is the wall-clock span of the series (the
+recorder's reception times), so ``real_time_factor`` is the speed it was flown at.
+
 The scenario's origin, time 0 of the series, is the step where the scenario's
 end-effector set-point step acted (the first detected change to within 1 cm and
 0.01 rad of the scenario's x_e^des, else the first change), less the scenario's
