@@ -95,6 +95,7 @@ class NodeConfig:
     log_dir: Path | None = None
     replay_dir: Path | None = None  # inputs come from this log instead of the links
     duration_s: float | None = None  # stop after this much simulation time
+    zenoh_wait_s: float = 0.0  # wall seconds to wait for Zenoh subscribers before the first step
     zenoh: ZenohSettings = ZenohSettings()  # peer on tcp/127.0.0.1:7447+N (zenoh_settings); 'off': no zenoh
 
     @property
@@ -351,6 +352,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--zenoh-listen", metavar="ENDPOINT",
                    help="peer listen endpoint (default tcp/127.0.0.1:7447+N; tcp/127.0.0.1:0 for any free port)")
     p.add_argument("--zenoh-connect", metavar="ENDPOINT", help="Zenoh router to connect to, e.g. tcp/127.0.0.1:7447")
+    p.add_argument("--zenoh-wait", type=float, default=0.0, metavar="S",
+                   help="before the first step, wait up to S wall seconds for a subscriber on every Zenoh key")
     return p
 
 
@@ -370,6 +373,8 @@ def config_from_args(argv: Sequence[str] | None) -> NodeConfig:
         run = read_run(args.replay)
         params_file, start, env = args.replay / PARAMS_FILE, str(run.get("start")), str(run.get("env"))
         home = Home(*run["home"]) if "home" in run else home
+    if not (math.isfinite(args.zenoh_wait) and 0.0 <= args.zenoh_wait <= 3600.0):
+        raise UavmError(f"--zenoh-wait must be 0..3600 s, got {args.zenoh_wait}")
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
         raise UavmError(f"--duration must be a positive number of seconds, got {args.duration}")
     load_params(params_file, overrides)  # validate here, so a bad file or --set fails before anything binds
@@ -388,6 +393,7 @@ def config_from_args(argv: Sequence[str] | None) -> NodeConfig:
         replay_dir=args.replay,
         duration_s=args.duration,
         zenoh=zenoh,
+        zenoh_wait_s=args.zenoh_wait,
     )
 
 
@@ -434,6 +440,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     _install_signal_handlers(node)
     print(node.readiness_line(), flush=True)
+    if config.zenoh_wait_s:
+        _wait_for_zenoh_subscribers(node, config.zenoh_wait_s)
     started = time.monotonic()
     try:
         node.run(Pacer(config.speed))
@@ -444,6 +452,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         node.close()
         _log_rate(node.clock.time_s, time.monotonic() - started)
     return 0
+
+
+def _wait_for_zenoh_subscribers(node: Node, wall_s: float) -> None:
+    """Before the first step, until every Zenoh key has a subscriber (at most ``wall_s``): a recording from step 0."""
+    if node.zenoh is None:
+        return
+    deadline = time.monotonic() + wall_s
+    while not node.zenoh.has_subscribers() and not node.stop_requested:
+        if time.monotonic() >= deadline:
+            _log.warning("no Zenoh subscriber on every key within %.1f s; starting anyway", wall_s)
+            return
+        time.sleep(0.005)  # the simulation has not started: this wait is in wall time by nature
+    _log.info("Zenoh subscribers present; starting")
 
 
 def _log_rate(sim_s: float, wall_s: float) -> None:

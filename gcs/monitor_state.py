@@ -110,6 +110,7 @@ EXPECTED_MAVLINK_HZ: Final[dict[str, float]] = {
     "ALTITUDE": 10.0,
     "BATTERY_STATUS": 1.0,
     "MISSION_CURRENT": 1.0,
+    "POSITION_TARGET_LOCAL_NED": 50.0,
     "UAVM_EE_STATE": 50.0,
     "UAVM_ARM_JOINT_STATE": 10.0,
 }

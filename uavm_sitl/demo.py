@@ -76,10 +76,10 @@ def _stop_recorder(recorder: subprocess.Popen[bytes]) -> int:
 
 
 def _wait_recording(recording: Path, recorder: subprocess.Popen[bytes], log: Path) -> None:
-    """Until the recorder says it records (its first line), so no early message is missed."""
+    """Until the recorder receives the Zenoh streams, so the report sees the set-point step act."""
     deadline = time.monotonic() + 30.0
     while time.monotonic() < deadline:
-        if "recording" in log.read_text():
+        if "zenoh: receiving" in log.read_text():
             return
         if recorder.poll() is not None:
             raise UavmError(f"demo: the recorder stopped: {log.read_text().strip()[-500:]}")

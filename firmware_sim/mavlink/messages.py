@@ -258,6 +258,24 @@ def arm_joint_state(src: TelemetrySource, mav: Any) -> Any:
     return mav.uavm_arm_joint_state_encode(src.time_boot_ms, s.q_m.tolist(), s.qdot_m.tolist(), torque)
 
 
+_TARGET_POSITION_ONLY = (
+    _d.POSITION_TARGET_TYPEMASK_VX_IGNORE | _d.POSITION_TARGET_TYPEMASK_VY_IGNORE | _d.POSITION_TARGET_TYPEMASK_VZ_IGNORE
+    | _d.POSITION_TARGET_TYPEMASK_AX_IGNORE | _d.POSITION_TARGET_TYPEMASK_AY_IGNORE | _d.POSITION_TARGET_TYPEMASK_AZ_IGNORE
+    | _d.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+)  # fmt: skip
+
+
+def position_target_local_ned(src: TelemetrySource, mav: Any) -> Any:
+    """POSITION_TARGET_LOCAL_NED: the UAV position set-point in force (m, NED at home) and its yaw (rad, NED)."""
+    target = src.commander.target
+    north, east, down = frames.ned_from_enu((target.east, target.north, target.up))
+    yaw = frames.yaw_ned_from_enu(target.yaw)
+    return mav.position_target_local_ned_encode(
+        src.time_boot_ms, _d.MAV_FRAME_LOCAL_NED, _TARGET_POSITION_ONLY, north, east, down,
+        0.0, 0.0, 0.0, 0.0, 0.0, 0.0, yaw, 0.0,
+    )  # fmt: skip
+
+
 def mission_current(src: TelemetrySource, mav: Any) -> Any:
     """MISSION_CURRENT: current item, total, mission state and mode as PX4 derives them."""
     count, seq, finished, active, last_reached = src.commander.mission_status()
@@ -285,6 +303,7 @@ BUILDERS: dict[int, Builder] = {
     _d.MAVLINK_MSG_ID_ALTITUDE: altitude,
     _d.MAVLINK_MSG_ID_BATTERY_STATUS: battery_status,
     _d.MAVLINK_MSG_ID_MISSION_CURRENT: mission_current,
+    _d.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: position_target_local_ned,
     _d.MAVLINK_MSG_ID_UAVM_EE_STATE: ee_state,
     _d.MAVLINK_MSG_ID_UAVM_ARM_JOINT_STATE: arm_joint_state,
 }
@@ -304,6 +323,7 @@ DEFAULT_INTERVALS_US: dict[int, int] = {
     _d.MAVLINK_MSG_ID_ALTITUDE: 100_000,
     _d.MAVLINK_MSG_ID_BATTERY_STATUS: 1_000_000,
     _d.MAVLINK_MSG_ID_MISSION_CURRENT: 1_000_000,
+    _d.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 20_000,
     _d.MAVLINK_MSG_ID_UAVM_EE_STATE: 20_000,
     _d.MAVLINK_MSG_ID_UAVM_ARM_JOINT_STATE: 100_000,
 }

@@ -209,12 +209,12 @@ def router() -> Iterator[str]:
 
 # --- the vehicle process ------------------------------------------------------------------------
 def test_speed_1_publishes_every_step_in_its_own_put_with_the_vehicle_values() -> None:
-    vehicle = _Vehicle(free_layout(), *WALL, "--speed", "1")
+    vehicle = _Vehicle(free_layout(), *WALL, "--speed", "1", "--zenoh-wait", "10")  # starts once we subscribed
     sysid = vehicle.sysid
     try:
         with TelemetryStream(_endpoint(vehicle.ready_line), sysid) as stream:
             sizes = _PayloadSizes(stream.session, sysid)
-            try:  # 5 s of simulation time on every key, from the first sample each received
+            try:  # the first 5 s of simulation time on every key, from step 0
                 got = collect(stream, lambda g: all(len(v) >= 5000 for v in g.values()))
             finally:
                 sizes.close()
@@ -223,7 +223,7 @@ def test_speed_1_publishes_every_step_in_its_own_put_with_the_vehicle_values() -
         vehicle.stop()
     got = {kind: samples[:5000] for kind, samples in got.items()}
     for samples in got.values():
-        assert_every_step(samples, samples[0].step, samples[0].step + 4999)
+        assert_every_step(samples, 0, 4999)
     assert_match_reference(got, reference_records(WALL, max(v[-1].step for v in got.values()) + 1))
     assert_non_trivial(got)
     assert all(set(c) == {1} for c in sizes.counts.values()), "at speed 1 every step is one put"
