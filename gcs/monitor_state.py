@@ -66,6 +66,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any, Final, NamedTuple
 
+from gcs.json_values import finite_json
 from uavm_sitl.errors import ProtocolError, UnknownModeError
 from uavm_sitl.protocol.frames import enu_from_ned, wrap_pi
 from uavm_sitl.protocol.px4_modes import (
@@ -376,17 +377,9 @@ class Snapshot:
 
 def snapshot_dict(snapshot: Snapshot) -> dict[str, Any]:
     """``snapshot`` as JSON-ready data (NaN and infinities become None)."""
-    return _finite(dataclasses.asdict(snapshot))
+    return finite_json(dataclasses.asdict(snapshot))
 
 
-def _finite(value: Any) -> Any:
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_finite(v) for v in value]
-    return value
 
 
 # --- windows ------------------------------------------------------------------------------------

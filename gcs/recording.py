@@ -81,6 +81,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any, NamedTuple
 
+from gcs.json_values import finite_json
 from uavm_sitl.errors import UavmError
 from uavm_sitl.protocol.zenoh_schema import (
     CommandWrenchSample,
@@ -123,17 +124,9 @@ def _dumps(doc: Any) -> bytes:
     try:
         return json.dumps(doc, separators=(",", ":"), allow_nan=False).encode()
     except ValueError:
-        return json.dumps(_finite(doc), separators=(",", ":"), allow_nan=False).encode()
+        return json.dumps(finite_json(doc), separators=(",", ":"), allow_nan=False).encode()
 
 
-def _finite(value: Any) -> Any:
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_finite(v) for v in value]
-    return value
 
 
 def _jsonable(value: Any) -> Any:
