@@ -73,24 +73,24 @@ def _emit(args: argparse.Namespace, text: str, data: dict[str, Any]) -> None:
 
 # --- arm, disarm, hold ---------------------------------------------------------------------------
 async def run_arm(args: argparse.Namespace) -> int:
-    async with _link(args) as link:
-        clock = await link.clock()
-        armed = link.watch(link.telemetry.subscribe_armed())
-        await link.request("arm", link.action.arm)
-        await clock.until(lambda: armed.latest is True, CONFIRM_S,
-                          lambda: f"arm accepted, but vehicle {link.system_id} did not report armed within {CONFIRM_S:g} s")  # fmt: skip
-        print(f"vehicle {link.system_id}: armed (t = {clock.now_s:.2f} s)")
-    return 0
+    return await _set_armed(args, True)
 
 
 async def run_disarm(args: argparse.Namespace) -> int:
+    return await _set_armed(args, False)
+
+
+async def _set_armed(args: argparse.Namespace, want: bool) -> int:
+    """Arm or disarm, then wait until the heartbeat reports it (the ACK alone does not change the armed bit)."""
+    word = "armed" if want else "disarmed"
     async with _link(args) as link:
         clock = await link.clock()
         armed = link.watch(link.telemetry.subscribe_armed())
-        await link.request("disarm", link.action.disarm)
-        await clock.until(lambda: armed.latest is False, CONFIRM_S,
-                          lambda: f"disarm accepted, but vehicle {link.system_id} did not report disarmed within {CONFIRM_S:g} s")  # fmt: skip
-        print(f"vehicle {link.system_id}: disarmed (t = {clock.now_s:.2f} s)")
+        await link.request("arm" if want else "disarm", link.action.arm if want else link.action.disarm)
+        await clock.until(lambda: armed.latest is want, CONFIRM_S,
+                          lambda: f"{'arm' if want else 'disarm'} accepted, but vehicle {link.system_id} did not report"
+                                  f" {word} within {CONFIRM_S:g} s")  # fmt: skip
+        print(f"vehicle {link.system_id}: {word} (t = {clock.now_s:.2f} s)")
     return 0
 
 
