@@ -774,11 +774,11 @@ class MonitorState:
         )
 
     def _real_time_factor(self) -> float | None:
+        if self._lost:  # the window empties while the link is down: lost reads 0, not unknown
+            return 0.0
         if len(self._rtf) < 2:
             return None
         (w0, s0), (w1, s1) = self._rtf[0], self._rtf[-1]
-        if self._lost:
-            return 0.0
         return (s1 - s0) / (w1 - w0) if w1 > w0 else None
 
     def _link_view(self, wall_s: float) -> LinkView:
