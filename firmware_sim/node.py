@@ -8,8 +8,10 @@ One process, one loop, one clock (simulation time). Each iteration:
 2. reads at most a few datagrams per link and answers them (commands, parameters,
    offboard and end-effector set-points, TIMESYNC, FTP NAK), so a flooding client
    cannot starve the simulation;
-3. sends the commander's events as STATUSTEXT and the telemetry due at this
-   simulation time on each link;
+3. publishes the step's arm wrenches and passivity sample on Zenoh
+   (:mod:`firmware_sim.zenoh_publisher`; ``--zenoh-mode off`` to disable), pumps the
+   mission protocol, sends the commander's events as STATUSTEXT and the telemetry
+   due at this simulation time on each link, and logs the step (``--log``);
 4. advances the clock and, at ``--speed X``, sleeps until the step is due on the wall clock.
 
 Links (PX4's layout for instance N, system id N+1, component 1): the GCS link

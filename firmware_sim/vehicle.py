@@ -3,7 +3,7 @@
 The vehicle owns the plant state (q, v), the three controllers, the PO/PC ports,
 the port-energy meters and the environment. :meth:`Vehicle.step` applies one
 set-point for one dT and returns everything the step computed, for telemetry
-and recording. The node (a later process) and the scenario runner wrap this
+and recording. The node (firmware_sim.node) and the scenario runner wrap this
 class; neither the controllers nor the dynamics know about them.
 
 Ground and arming (the node's ``--start ground``; the paper's scenarios use neither):
