@@ -77,6 +77,8 @@ COMPONENT_ID = 1
 _d = load_dialect()
 _log = logging.getLogger("firmware_sim.node")
 _COMMANDS = frozenset({"COMMAND_LONG", "COMMAND_INT"})
+#: Messages any system may send when MAV_GCS_SYSID restricts who commands: they change nothing.
+_ANYONE = frozenset({"HEARTBEAT", "TIMESYNC", "FILE_TRANSFER_PROTOCOL"})
 #: A refusal text is repeated at most once per this much simulation time (us).
 REPEAT_TEXT_US = 1_000_000
 
@@ -289,6 +291,8 @@ class Node:
 
     def _handle(self, link: MavlinkLink, msg: Any) -> None:
         kind = msg.get_type()
+        if not self._from_allowed_gcs(link, msg, kind):
+            return
         if kind in _COMMANDS:
             self.commands.handle(link, msg)
         elif self.missions.handle(link, msg):
@@ -306,6 +310,17 @@ class Node:
             answer_timesync(link.mav, msg, self.clock.time_us * 1000)
         elif kind == "FILE_TRANSFER_PROTOCOL":
             answer_ftp(link.mav, msg)
+
+    def _from_allowed_gcs(self, link: MavlinkLink, msg: Any, kind: str) -> bool:
+        """MAV_GCS_SYSID: when set, only that system may command (heartbeats, TIMESYNC and FTP are answered for all)."""
+        allowed = int(self.params["MAV_GCS_SYSID"])
+        if allowed == 0 or msg.get_srcSystem() == allowed or kind in _ANYONE:
+            return True
+        reason = f"{kind} from system {msg.get_srcSystem()} refused: only system {allowed} may command (MAV_GCS_SYSID)"
+        if kind in _COMMANDS:
+            link.mav.command_ack_send(int(msg.command), _d.MAV_RESULT_DENIED, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
+        self.warn(reason)
+        return False
 
     def _set_mission_current(self, seq: int) -> None:
         self.commander.set_mission_current(seq)

@@ -51,7 +51,7 @@ import jsonschema
 import yaml
 
 from uavm_sitl.errors import ParameterError, UavmError
-from uavm_sitl.params import PARAMETERS
+from uavm_sitl.params import PARAMETERS, settable_in_flight
 from uavm_sitl.protocol.mission_items import GLOBAL_XY_SCALE, LOCAL_XY_SCALE, MavCmd, MavFrame
 
 FORMAT_VERSION = 1
@@ -348,15 +348,6 @@ _FLYING_KINDS = (Waypoint, EndEffector, Hold, Land, ReturnToLaunch)  # need the 
 ParamValues = tuple[tuple[str, float], ...]
 
 # The vehicle's rule (firmware_sim/mavlink/live_params.py; a unit test keeps the two equal).
-_IN_FLIGHT_PREFIXES = ("UAV_", "EE_", "MIS_", "MPC_", "RTL_", "COM_", "NAV_", "BAT", "SIM_BAT_")
-_IN_FLIGHT_NAMES = frozenset({"PC_Z_EN", "PC_W_EN", "PC_Z_DMAX", "PC_W_DMAX", "PO_OBS_GRAV", "PO_SP_CREDIT"})
-
-
-def settable_in_flight(name: str) -> bool:
-    """Whether the vehicle accepts PARAM_SET of ``name`` in flight (the others are fixed at its start)."""
-    return name.startswith(_IN_FLIGHT_PREFIXES) or name in _IN_FLIGHT_NAMES
-
-
 @dataclass(frozen=True)
 class MissionPlan:
     """A validated mission: items in order (``items[i]`` is mission item seq i) and what the file says around them.

@@ -170,6 +170,7 @@ _REGISTRY: tuple[Param, ...] = (
     _i("COM_OBL_ACT", 1, 0, 2, "Action on offboard loss: 0 land, 1 hold, 2 return"),
     _i("NAV_DLL_ACT", 0, 0, 3, "Action on GCS link loss: 0 disabled, 1 hold, 2 return, 3 land"),
     _f("COM_DL_LOSS_T", 10.0, 1.0, 300.0, "s", "GCS link loss timeout: time without a GCS heartbeat (simulation time)"),
+    _i("MAV_GCS_SYSID", 0, 0, 255, "Only this MAVLink system may command the vehicle (commands, parameters, missions, set-points); 0 accepts any (ArduPilot's MAV_GCS_SYSID)"),
     # --- battery (a simple model, PX4's names where they exist) ------------------------
     _i("BAT1_N_CELLS", 12, 1, 24, "Battery cells in series (open-circuit 3.5-4.2 V each, linear in charge)"),
     _f("BAT1_CAPACITY", 44000.0, 100.0, 1e6, "mAh", "Battery capacity"),
@@ -186,6 +187,17 @@ _REGISTRY: tuple[Param, ...] = (
 )
 
 PARAMETERS: Mapping[str, Param] = {p.name: p for p in _REGISTRY}
+
+#: What the vehicle applies in flight (PARAM_SET): controller gains, PC settings, the autopilot's and the
+#: battery's settings. Everything else (SIM_*, ENV_*, GEAR_*, GND_*, LNDMC_*, PO_EZ0/EW0/DT) builds the
+#: dynamics, the environment or the initial port energies and is fixed at start (--set, --params).
+IN_FLIGHT_PREFIXES = ("UAV_", "EE_", "MIS_", "MPC_", "RTL_", "COM_", "NAV_", "BAT", "SIM_BAT_", "MAV_")
+IN_FLIGHT_NAMES = frozenset({"PC_Z_EN", "PC_W_EN", "PC_Z_DMAX", "PC_W_DMAX", "PO_OBS_GRAV", "PO_SP_CREDIT"})
+
+
+def settable_in_flight(name: str) -> bool:
+    """Whether the vehicle accepts a PARAM_SET of ``name`` in flight."""
+    return name.startswith(IN_FLIGHT_PREFIXES) or name in IN_FLIGHT_NAMES
 
 
 class ParamSet(Mapping[str, float]):

@@ -26,7 +26,7 @@ from firmware_sim.control.compliance import ComplianceGains
 from firmware_sim.control.uav import UavGains
 from firmware_sim.vehicle import Vehicle
 from uavm_sitl.errors import ParameterError
-from uavm_sitl.params import ParamSet
+from uavm_sitl.params import IN_FLIGHT_PREFIXES, ParamSet, settable_in_flight
 
 _PORT_FIELDS: dict[str, tuple[str, str, Callable[[float], object]]] = {
     "PC_Z_EN": ("port_z", "enabled", bool),
@@ -35,13 +35,13 @@ _PORT_FIELDS: dict[str, tuple[str, str, Callable[[float], object]]] = {
     "PC_W_DMAX": ("port_w", "damping_max", float),
 }
 _VEHICLE_FLAGS = {"PO_OBS_GRAV": "observe_gravity", "PO_SP_CREDIT": "credit_setpoints"}
-#: Parameters read from the registry at every use (commander, missions, battery).
-_READ_WHEN_USED = ("MIS_", "MPC_", "RTL_", "COM_", "NAV_", "BAT", "SIM_BAT_")
+#: Parameters read from the registry at every use (commander, missions, battery, the node's MAV_GCS_SYSID).
+_READ_WHEN_USED = tuple(p for p in IN_FLIGHT_PREFIXES if p not in ("UAV_", "EE_"))
 
 
 def start_only_reason(name: str) -> str | None:
     """Why ``name`` cannot change in flight, or None when it can."""
-    if name.startswith(("UAV_", "EE_", *_READ_WHEN_USED)) or name in _PORT_FIELDS or name in _VEHICLE_FLAGS:
+    if settable_in_flight(name):
         return None
     return f"{name} is fixed at start (use --set)"
 

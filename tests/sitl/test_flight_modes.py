@@ -208,3 +208,31 @@ def test_ground_start_arm_takeoff_land_disarm() -> None:
         assert math.hypot(rest.x, rest.y) < 0.2  # landed where it took off
     finally:
         stop_sim(sim)
+
+
+def test_only_the_configured_gcs_may_command() -> None:
+    sim = start_sim("--set", "MAV_GCS_SYSID=200")  # the fixture's client is system 245
+    try:
+        ack = sim.command_long(M.MAV_CMD_DO_SET_MODE, 1, 3)
+        assert ack.result == M.MAV_RESULT_DENIED
+        sim.collect(0.2)
+        assert any("from system 245 refused: only system 200 may command" in t for t in sim.texts())
+        sim.mav.mav.param_set_send(sim.sysid, 1, b"UAV_DZ", 250.0, M.MAV_PARAM_TYPE_REAL32)
+        _send_ee_setpoint(sim, (0.45, 0.0, -0.7, 0.0, 0.0, 0.0))
+        beat = sim.wait_for("HEARTBEAT", cond=lambda m: m.get_srcSystem() == sim.sysid)
+        assert beat.custom_mode == Px4Mode.AUTO_LOITER  # unchanged
+        gcs = mavutil.mavlink_connection(f"udpout:127.0.0.1:{sim.vehicle.layout.gcs_local}", source_system=200)
+        try:
+            gcs.mav.command_long_send(sim.sysid, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, 3, 0, 0, 0, 0, 0)
+            accepted = gcs.recv_match(type="COMMAND_ACK", blocking=True, timeout=10)
+            assert accepted is not None and accepted.result == M.MAV_RESULT_ACCEPTED
+            gcs.mav.param_request_read_send(sim.sysid, 1, b"UAV_DZ", -1)
+            value = gcs.recv_match(type="PARAM_VALUE", blocking=True, timeout=10)
+            assert value is not None and value.param_value == 200.0  # the foreign PARAM_SET changed nothing
+        finally:
+            gcs.close()
+        state = sim.wait_for("UAVM_EE_STATE")
+        assert abs(state.x - 0.3) < 0.02  # the foreign end-effector set-point was not applied
+        assert sim.wait_for("HEARTBEAT", 2.0, lambda m: m.get_srcSystem() == sim.sysid and m.custom_mode == Px4Mode.POSCTL)
+    finally:
+        stop_sim(sim)
