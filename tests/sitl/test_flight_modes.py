@@ -6,15 +6,19 @@ of simulation time, as MAVSDK's 20 Hz), and every timing is read from it.
 
 from __future__ import annotations
 
+import json
 import math
+import signal
 import subprocess
 import sys
 from pathlib import Path
 from typing import Any
 
+import pytest
 from pymavlink import mavutil
 
 from firmware_sim.flight_log import read_state
+from uavm_sitl.protocol.dialect import load_dialect
 from uavm_sitl.protocol.px4_modes import Px4Mode
 
 from .conftest import Sim, start_sim, stop_sim
@@ -236,3 +240,25 @@ def test_only_the_configured_gcs_may_command() -> None:
         assert sim.wait_for("HEARTBEAT", 2.0, lambda m: m.get_srcSystem() == sim.sysid and m.custom_mode == Px4Mode.POSCTL)
     finally:
         stop_sim(sim)
+
+
+@pytest.mark.parametrize("speed", ["1", "10", "max"])
+def test_gcs_loss_failsafe_fires_at_the_same_step_after_the_last_heartbeat_at_every_speed(tmp_path: Path, speed: str) -> None:
+    log = tmp_path / "log"
+    sim = start_sim("--set", "NAV_DLL_ACT=1", "--set", "COM_DL_LOSS_T=1", "--log", str(log), speed=speed)
+    try:
+        for _ in range(3):  # a few heartbeats, 0.2 s of simulation time apart, then silence
+            sim.mav.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            sim.collect(0.2)
+        sim.wait_for("STATUSTEXT", 3.0, lambda m: "GCS link lost" in m.text)
+        sim.proc.send_signal(signal.SIGTERM)
+        assert sim.proc.wait(timeout=30) == 0
+    finally:
+        stop_sim(sim)
+    decoder = load_dialect().MAVLink(None)
+    heartbeats = [json.loads(line)["step"] for line in (log / "inputs.jsonl").read_text().splitlines()
+                  if decoder.decode(bytearray.fromhex(json.loads(line)["frame"])).get_type() == "HEARTBEAT"]  # fmt: skip
+    lost = [line for line in (log / "events.log").read_text().splitlines() if "GCS link lost" in line]
+    assert len(heartbeats) == 3 and len(lost) == 1
+    # handled in step k, the heartbeat is stamped k dT; the check of step j fires when (j - k) dT > 1 s
+    assert float(lost[0].split()[0]) == pytest.approx((heartbeats[-1] + 1001) * 1e-3, abs=1e-9)
