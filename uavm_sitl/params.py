@@ -256,17 +256,33 @@ class ParamSet(Mapping[str, float]):
         path.write_text(yaml.safe_dump(dict(self._values), sort_keys=True))
 
     def load(self, path: Path) -> None:
-        """Load a YAML mapping ``NAME: value``; all or nothing, errors name the file."""
+        """Load a YAML mapping ``NAME: value``; all or nothing; errors name the file, the line and the reason."""
         try:
-            data = yaml.safe_load(path.read_text())
-        except (OSError, yaml.YAMLError) as exc:
+            text = path.read_text()
+            root = yaml.compose(text, Loader=yaml.SafeLoader)
+        except (OSError, UnicodeDecodeError) as exc:
             raise ParameterError(f"{path}: {exc}") from None
-        if not isinstance(data, dict):
+        except yaml.MarkedYAMLError as exc:  # one line: file, line, what YAML objects to
+            line = exc.problem_mark.line + 1 if exc.problem_mark is not None else 0
+            raise ParameterError(f"{path}:{line}: not valid YAML: {exc.problem}") from None
+        except yaml.YAMLError as exc:
+            raise ParameterError(f"{path}: not valid YAML: {exc}") from None
+        if not isinstance(root, yaml.MappingNode):
             raise ParameterError(f"{path}: expected a mapping of NAME: value")
-        try:
-            self.update({str(k): v for k, v in data.items()})
-        except ParameterError as exc:
-            raise ParameterError(f"{path}: {exc}") from None
+        coerced: dict[str, float] = {}
+        for key_node, value_node in root.value:
+            line = key_node.start_mark.line + 1
+            if not isinstance(key_node, yaml.ScalarNode) or not isinstance(value_node, yaml.ScalarNode):
+                raise ParameterError(f"{path}:{line}: expected NAME: value")
+            name = str(key_node.value)
+            if name in coerced:
+                raise ParameterError(f"{path}:{line}: {name} appears twice")
+            value = yaml.SafeLoader(text).construct_object(value_node)
+            try:
+                coerced[name] = self.spec(name).coerce(value)
+            except ParameterError as exc:
+                raise ParameterError(f"{path}:{line}: {exc}") from None
+        self._values.update(coerced)
 
 
 def parse_assignments(items: list[str]) -> dict[str, str]:

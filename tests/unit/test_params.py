@@ -86,3 +86,25 @@ def test_parse_assignments() -> None:
     assert parse_assignments(["uav_dz=5", "EE_KP_T = 3"]) == {"UAV_DZ": "5", "EE_KP_T": " 3"}
     with pytest.raises(ParameterError, match="KEY=VALUE"):
         parse_assignments(["UAV_DZ"])
+
+
+@pytest.mark.parametrize(
+    ("text", "error"),
+    [
+        ("UAV_DZ: 250\nEE_KP_T: 1e9\n", ":2: EE_KP_T: 1000000000.0 is outside [0, 10000] N/m"),
+        ("UAV_DZ: 250\nUAV_DZ: 3\n", ":2: UAV_DZ appears twice"),
+        ("UAV_DZ: [1, 2]\n", ":1: expected NAME: value"),
+        ("UAV_DZ: 250\nEE_KPX: 3\n", ":2: unknown parameter 'EE_KPX' (did you mean EE_KP_T?)"),
+        ("UAV_DZ: abc\n", ":1: UAV_DZ: 'abc' is not a number"),
+        ("UAV_DZ: 2\n  bad: [\n", ":2: not valid YAML: mapping values are not allowed here"),
+        ("- UAV_DZ\n", ": expected a mapping of NAME: value"),
+    ],
+)
+def test_a_bad_parameter_file_names_file_and_line_and_changes_nothing(tmp_path: Path, text: str, error: str) -> None:
+    path = tmp_path / "params.yaml"
+    path.write_text(text)
+    params = ParamSet()
+    with pytest.raises(ParameterError) as caught:
+        params.load(path)
+    assert str(caught.value) == f"{path}{error}"
+    assert params.changed() == {}
