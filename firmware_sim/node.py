@@ -55,6 +55,7 @@ from firmware_sim.mavlink.mission_service import MissionService, mission_item_re
 from firmware_sim.mavlink.offboard import parse_local_ned
 from firmware_sim.mavlink.params_service import ParamsService
 from firmware_sim.mavlink.replies import answer_ftp, answer_timesync
+from firmware_sim.mavlink.signing import load_key, parse_policy
 from firmware_sim.mavlink.telemetry import TelemetryScheduler
 from firmware_sim.land_detector import LandDetector, LandDetectorParams, LandState
 from firmware_sim.model import X_E_INITIAL, X_E_STOWED, load_model
@@ -100,6 +101,8 @@ class NodeConfig:
     replay_dir: Path | None = None  # inputs come from this log instead of the links
     duration_s: float | None = None  # stop after this much simulation time
     zenoh_wait_s: float = 0.0  # wall seconds to wait for Zenoh subscribers before the first step
+    signing_key: bytes | None = field(default=None, repr=False)  # never printed
+    signing_require: frozenset[str] = frozenset({"gcs"})
     zenoh: ZenohSettings = ZenohSettings()  # peer on tcp/127.0.0.1:7447+N (zenoh_settings); 'off': no zenoh
 
     @property
@@ -147,8 +150,11 @@ class Node:
         self._pending_ee: tuple[float, ...] | None = None
         self.battery = Battery(self.params, uavm.total_mass * self.params["SIM_GRAVITY"])
         self.links: list[MavlinkLink] = []
-        for link_config in config.link_configs():
-            self.links.append(MavlinkLink(link_config, self.system_id, COMPONENT_ID))
+        for link_id, link_config in enumerate(config.link_configs()):
+            link = MavlinkLink(link_config, self.system_id, COMPONENT_ID)
+            if config.signing_key is not None:
+                link.enable_signing(config.signing_key, link_id, link_config.name in config.signing_require)
+            self.links.append(link)
         self._schedulers = {id(link): TelemetryScheduler(DEFAULT_INTERVALS_US, set(BUILDERS)) for link in self.links}
         self._source = TelemetrySource(self._sensed, 0.0, self.clock, self.commander, self.home, self.system_id, self.battery)
         self.params_service = ParamsService(self.params, self.vehicle, self.warn)
@@ -219,7 +225,9 @@ class Node:
             for link in self.links
         )
         zenoh = "zenoh off" if self.zenoh is None else self.zenoh.describe()
-        return f"firmware-sim ready: sysid {self.system_id} compid {COMPONENT_ID}; {links}; speed {speed}; {zenoh}"
+        signed = [link.config.name for link in self.links if link.signature is not None]
+        signing = f"; signing required on {','.join(signed)}" if signed else ""
+        return f"firmware-sim ready: sysid {self.system_id} compid {COMPONENT_ID}; {links}; speed {speed}; {zenoh}{signing}"
 
     def step(self) -> None:
         """One control step, its input and its telemetry; then the clock advances by dT."""
@@ -369,6 +377,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--zenoh-listen", metavar="ENDPOINT",
                    help="peer listen endpoint (default tcp/127.0.0.1:7447+N; tcp/127.0.0.1:0 for any free port)")
     p.add_argument("--zenoh-connect", metavar="ENDPOINT", help="Zenoh router to connect to, e.g. tcp/127.0.0.1:7447")
+    p.add_argument("--signing-key", type=Path, metavar="FILE",
+                   help="MAVLink 2 signing key: 64 hex digits or a passphrase (SHA-256, as MAVProxy's signing key)")
+    p.add_argument("--signing-require", default="gcs", metavar="LINKS",
+                   help="links that accept only signed input: gcs, api, gcs,api or none (default gcs; MAVSDK 4 cannot sign)")
     p.add_argument("--zenoh-wait", type=float, default=0.0, metavar="S",
                    help="before the first step, wait up to S wall seconds for a subscriber on every Zenoh key")
     return p
@@ -411,6 +423,8 @@ def config_from_args(argv: Sequence[str] | None) -> NodeConfig:
         duration_s=args.duration,
         zenoh=zenoh,
         zenoh_wait_s=args.zenoh_wait,
+        signing_key=None if args.signing_key is None else load_key(args.signing_key),
+        signing_require=parse_policy(args.signing_require),
     )
 
 

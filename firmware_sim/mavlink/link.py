@@ -13,7 +13,8 @@ client flooding the port fills the kernel's buffer (which then drops), never
 the control loop. Every datagram is parsed on its own (the parser is reset in
 between), so a truncated frame cannot swallow the start of the next datagram;
 frames with a bad CRC, garbage bytes, unknown messages and messages addressed
-to another system or component are dropped.
+to another system or component are dropped; so is unsigned or badly signed input
+on a link that requires signing (:mod:`firmware_sim.mavlink.signing`).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import socket
 from dataclasses import dataclass
 from typing import Any
 
+from firmware_sim.mavlink.signing import SignatureCheck, signing_timestamp
 from uavm_sitl.errors import UavmError
 from uavm_sitl.protocol.dialect import load_dialect
 
@@ -67,6 +69,14 @@ class MavlinkLink:
         self._parser: Any = dialect.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
         self._parser.robust_parsing = True
         self.dropped_frames = 0  # frames with bad CRC / garbage, for diagnostics
+        self.signature: SignatureCheck | None = None  # set when this link requires signed input
+
+    def enable_signing(self, key: bytes, link_id: int, require: bool) -> None:
+        """Sign every frame sent (MAVLink 2 signing, ``link_id``); if ``require``, accept only signed, fresh input."""
+        signing = self.mav.signing
+        signing.secret_key, signing.link_id, signing.sign_outgoing = key, link_id, True
+        signing.timestamp = signing_timestamp()
+        self.signature = SignatureCheck(key) if require else None
 
     @property
     def local(self) -> Address:
@@ -94,6 +104,9 @@ class MavlinkLink:
             except OSError:  # e.g. ECONNREFUSED reported for an earlier send
                 continue
             decoded = self.decode_frames(data)
+            if self.signature is not None:  # unsigned, forged, replayed or stale frames are dropped here
+                check = self.signature
+                decoded = [m for m in decoded if check.accept(bytes(m.get_msgbuf()))]
             if decoded:  # only a peer that talks to this vehicle becomes the remote
                 self.remote = (address[0], address[1])
                 messages.extend(decoded)
