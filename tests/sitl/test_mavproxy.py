@@ -176,3 +176,21 @@ def test_mavproxy_session_params_mode_and_clean_exit(vehicle: Vehicle, mavproxy:
     # MAVProxy 1.8.75's own main_loop thread once died with a traceback here while it unloaded (one full-suite run,
     # in its shutdown, after the link is closed): that is MAVProxy's, so it is not held against the vehicle here.
     assert vehicle.proc.poll() is None  # the vehicle does not mind its GCS going away
+
+
+def test_mavproxy_signs_on_a_link_that_requires_signing(tmp_path: Path) -> None:
+    """MAVProxy's `signing key <passphrase>` (the key is SHA-256 of it) commands a vehicle whose GCS link requires it."""
+    key_file = tmp_path / "key"
+    key_file.write_text("uavm-sitl-signing-test\n")  # one word: MAVProxy takes the first word as the passphrase
+    with running_vehicle("--signing-key", str(key_file), "--signing-require", "gcs", speed="4") as vehicle:
+        proxy = MavProxy(vehicle.layout.gcs_port, tmp_path)
+        try:
+            proxy.expect(rf"Detected vehicle {vehicle.system_id}:1 on link 0")
+            proxy.send("long DO_SET_MODE 1 3 0")  # unsigned: dropped, no answer
+            proxy.send("signing key uavm-sitl-signing-test")
+            proxy.send("long DO_SET_MODE 1 3 0")
+            proxy.expect(r"Got COMMAND_ACK: DO_SET_MODE: ACCEPTED")
+            proxy.expect(r"Mode POSCTL")
+            assert proxy.output.count("Got COMMAND_ACK: DO_SET_MODE") == 1  # the unsigned one got no ACK
+        finally:
+            proxy.stop()
