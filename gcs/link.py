@@ -21,7 +21,7 @@ Interface
   of ATTITUDE, 50 Hz of simulation time) and :meth:`SimClock.until`, which waits for a
   condition within so many seconds of *simulation* time (:class:`~gcs.errors.VehicleFailed`
   when it does not hold in time) and raises :class:`~gcs.errors.NoVehicle` when the
-  vehicle's telemetry stops for ``timeout_s`` wall seconds (a lost link) or its time
+  vehicle's telemetry stops for :data:`LINK_LOSS_S` wall seconds (a lost link) or its time
   goes back (the vehicle process restarted).
 - :meth:`Link.watch` -> :class:`Watch`: the latest value of a MAVSDK subscription, kept
   by a background task; :meth:`Link.messages` yields the decoded fields of one
@@ -67,6 +67,8 @@ GCS_SYSTEM_ID, GCS_COMPONENT_ID = 245, 190  # what MAVSDK's GROUND_STATION confi
 AUTOPILOT_COMPONENT_ID = 1
 #: Wall seconds to wait for the STATUSTEXT that says why a command was refused (it is sent before the ACK).
 REASON_WAIT_S = 0.5
+#: Wall seconds without telemetry after which the link counts as lost (MAVSDK and QGC say so after 2-3 s).
+LINK_LOSS_S = 3.0
 #: STATUSTEXT severities (MAVSDK StatusTextType values) that can carry a refusal's reason: WARNING and worse.
 WARNING_LEVEL = 3
 #: A step back of the vehicle's time_boot_ms larger than this (ms) is a restart of the vehicle process.
@@ -158,11 +160,12 @@ class SimClock:
 
     MESSAGE = "ATTITUDE"
 
-    def __init__(self, link: Link, stall_s: float) -> None:
+    def __init__(self, link: Link, stall_s: float, first_s: float | None = None) -> None:
         self._link = link
         self.stall_s = stall_s
         self.now_ms = -1
-        self.last_tick_wall = time.monotonic()
+        # the first tick may take longer (the subscription starts): it gets first_s
+        self.last_tick_wall = time.monotonic() + max((first_s or stall_s) - stall_s, 0.0)
         self._tick = asyncio.Event()
         self.restarted_at: tuple[int, int] | None = None  # (before, after) ms when the vehicle's time went back
 
@@ -389,7 +392,7 @@ class Link:
     async def clock(self) -> SimClock:
         """The vehicle's simulation time, started on first use and ticking (NoVehicle if it never does)."""
         if self._clock is None:
-            self._clock = SimClock(self, self.timeout_s)
+            self._clock = SimClock(self, min(self.timeout_s, LINK_LOSS_S), first_s=self.timeout_s)
             self.background(self._clock._pump())
         return await self._clock.started()
 
