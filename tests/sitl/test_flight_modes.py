@@ -262,3 +262,25 @@ def test_gcs_loss_failsafe_fires_at_the_same_step_after_the_last_heartbeat_at_ev
     assert len(heartbeats) == 3 and len(lost) == 1
     # handled in step k, the heartbeat is stamped k dT; the check of step j fires when (j - k) dT > 1 s
     assert float(lost[0].split()[0]) == pytest.approx((heartbeats[-1] + 1001) * 1e-3, abs=1e-9)
+
+
+@pytest.mark.parametrize("speed", ["1", "10", "max"])
+def test_offboard_loss_fires_at_the_same_step_after_the_last_setpoint_at_every_speed(tmp_path: Path, speed: str) -> None:
+    log = tmp_path / "log"
+    sim = start_sim("--set", "COM_OF_LOSS_T=0.5", "--log", str(log), speed=speed)
+    try:
+        _stream_offboard(sim, (0.0, 0.0, -3.0), 0.2)
+        sim.mav.mav.command_long_send(sim.sysid, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, 6, 0, 0, 0, 0, 0)
+        _stream_offboard(sim, (0.0, 0.0, -3.0), 0.3)
+        sim.wait_for("STATUSTEXT", 3.0, lambda m: "offboard set-points lost" in m.text)
+        sim.proc.send_signal(signal.SIGTERM)
+        assert sim.proc.wait(timeout=30) == 0
+    finally:
+        stop_sim(sim)
+    decoder = load_dialect().MAVLink(None)
+    setpoints = [json.loads(line)["step"] for line in (log / "inputs.jsonl").read_text().splitlines()
+                 if decoder.decode(bytearray.fromhex(json.loads(line)["frame"])).get_type()
+                 == "SET_POSITION_TARGET_LOCAL_NED"]  # fmt: skip
+    lost = [line for line in (log / "events.log").read_text().splitlines() if "offboard set-points lost" in line]
+    assert len(setpoints) >= 8 and len(lost) == 1
+    assert float(lost[0].split()[0]) == pytest.approx((setpoints[-1] + 501) * 1e-3, abs=1e-9)
