@@ -182,26 +182,23 @@ async def _wait_down(link: Link, clock: SimClock, flight: _Flight, what: str, ar
 
 
 async def run_land(args: argparse.Namespace) -> int:
-    async with _link(args) as link:
-        clock = await link.clock()
-        flight = _Flight(link)
-        await link.request("land", link.action.land)
-        if args.no_wait:
-            print(f"vehicle {link.system_id}: landing")
-            return 0
-        print(f"vehicle {link.system_id}: {await _wait_down(link, clock, flight, 'land', args, need_flight=False)}")
-    return 0
+    return await _come_down(args, "land", "landing", "", need_flight=False)
 
 
 async def run_rtl(args: argparse.Namespace) -> int:
+    return await _come_down(args, "rtl", "returning to launch", "returned home, ", need_flight=True)
+
+
+async def _come_down(args: argparse.Namespace, what: str, started: str, done: str, need_flight: bool) -> int:
+    """Land or return (``what``); unless --no-wait, until on the ground (and disarmed, see _wait_down)."""
     async with _link(args) as link:
         clock = await link.clock()
         flight = _Flight(link)
-        await link.request("rtl", link.action.return_to_launch)
+        await link.request(what, link.action.land if what == "land" else link.action.return_to_launch)
         if args.no_wait:
-            print(f"vehicle {link.system_id}: returning to launch")
+            print(f"vehicle {link.system_id}: {started}")
             return 0
-        print(f"vehicle {link.system_id}: returned home, {await _wait_down(link, clock, flight, 'rtl', args, need_flight=True)}")
+        print(f"vehicle {link.system_id}: {done}{await _wait_down(link, clock, flight, what, args, need_flight=need_flight)}")
     return 0
 
 

@@ -6,7 +6,6 @@ of simulation time, as MAVSDK's 20 Hz), and every timing is read from it.
 
 from __future__ import annotations
 
-import json
 import math
 import signal
 import subprocess
@@ -17,7 +16,7 @@ from typing import Any
 import pytest
 from pymavlink import mavutil
 
-from firmware_sim.flight_log import read_state
+from firmware_sim.flight_log import read_inputs, read_state
 from uavm_sitl.protocol.dialect import load_dialect
 from uavm_sitl.protocol.px4_modes import Px4Mode
 
@@ -255,13 +254,22 @@ def test_gcs_loss_failsafe_fires_at_the_same_step_after_the_last_heartbeat_at_ev
         assert sim.proc.wait(timeout=30) == 0
     finally:
         stop_sim(sim)
-    decoder = load_dialect().MAVLink(None)
-    heartbeats = [json.loads(line)["step"] for line in (log / "inputs.jsonl").read_text().splitlines()
-                  if decoder.decode(bytearray.fromhex(json.loads(line)["frame"])).get_type() == "HEARTBEAT"]  # fmt: skip
-    lost = [line for line in (log / "events.log").read_text().splitlines() if "GCS link lost" in line]
+    heartbeats = _logged_steps(log, "HEARTBEAT")
+    lost = _event_times(log, "GCS link lost")
     assert len(heartbeats) == 3 and len(lost) == 1
     # handled in step k, the heartbeat is stamped k dT; the check of step j fires when (j - k) dT > 1 s
-    assert float(lost[0].split()[0]) == pytest.approx((heartbeats[-1] + 1001) * 1e-3, abs=1e-9)
+    assert lost[0] == pytest.approx((heartbeats[-1] + 1001) * 1e-3, abs=1e-9)
+
+
+def _logged_steps(log: Path, kind: str) -> list[int]:
+    """The steps at which the vehicle handled messages of ``kind`` (its --log inputs)."""
+    decoder = load_dialect().MAVLink(None)
+    return [entry.step for entry in read_inputs(log) if decoder.decode(bytearray(entry.frame)).get_type() == kind]
+
+
+def _event_times(log: Path, text: str) -> list[float]:
+    """Simulation times (s) of the logged events containing ``text``."""
+    return [float(line.split()[0]) for line in (log / "events.log").read_text().splitlines() if text in line]
 
 
 @pytest.mark.parametrize("speed", ["1", "10", "max"])
@@ -277,10 +285,7 @@ def test_offboard_loss_fires_at_the_same_step_after_the_last_setpoint_at_every_s
         assert sim.proc.wait(timeout=30) == 0
     finally:
         stop_sim(sim)
-    decoder = load_dialect().MAVLink(None)
-    setpoints = [json.loads(line)["step"] for line in (log / "inputs.jsonl").read_text().splitlines()
-                 if decoder.decode(bytearray.fromhex(json.loads(line)["frame"])).get_type()
-                 == "SET_POSITION_TARGET_LOCAL_NED"]  # fmt: skip
-    lost = [line for line in (log / "events.log").read_text().splitlines() if "offboard set-points lost" in line]
+    setpoints = _logged_steps(log, "SET_POSITION_TARGET_LOCAL_NED")
+    lost = _event_times(log, "offboard set-points lost")
     assert len(setpoints) >= 8 and len(lost) == 1
-    assert float(lost[0].split()[0]) == pytest.approx((setpoints[-1] + 501) * 1e-3, abs=1e-9)
+    assert lost[0] == pytest.approx((setpoints[-1] + 501) * 1e-3, abs=1e-9)
