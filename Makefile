@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 
-.PHONY: setup demo test bench clean
+.PHONY: setup demo test test-long bench clean
 
 $(BIN)/uavm-sitl: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -18,6 +18,10 @@ demo: setup
 
 test: setup
 	$(BIN)/python -m pytest -q
+
+# The long campaigns (pytest -m long): the 100,000-frame fuzz and the one-hour soak.
+test-long: setup
+	$(BIN)/python -m pytest -q -m long
 
 bench: setup
 	$(BIN)/uavm-sitl bench

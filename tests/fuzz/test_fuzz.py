@@ -1,6 +1,7 @@
 """The MAVLink fuzz campaign, short (5,000 frames, fixed seed), plus checks that its checks can fail.
 
-The long campaign (100,000 frames) is ``python -m tests.fuzz.mavlink_fuzz --frames 100000 --seed 1``.
+The long campaign (100,000 frames, ``make test-long``) is also a command:
+``python -m tests.fuzz.mavlink_fuzz --frames 100000 --seed 1``.
 """
 
 from __future__ import annotations
@@ -58,6 +59,16 @@ def test_the_handlers_were_reached(report: Report) -> None:
     assert set(IMPLEMENTED_COMMANDS) <= acked
     assert (176, _d.MAV_RESULT_DENIED) in report.acks_by_result  # a refusal path ran, not only the happy one
     assert any(result == _d.MAV_RESULT_UNSUPPORTED for _, result in report.acks_by_result)
+
+
+LONG_FRAMES, LONG_SEED = 100_000, 1
+
+
+@pytest.mark.long
+def test_the_vehicle_survives_the_long_campaign() -> None:
+    long = run_campaign(LONG_FRAMES, LONG_SEED)
+    assert long.frames_sent == LONG_FRAMES
+    assert long.failures() == [], long.summary()
 
 
 def test_the_frame_sequence_is_deterministic() -> None:
