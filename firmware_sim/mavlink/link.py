@@ -95,6 +95,7 @@ class MavlinkLink:
 
     def poll(self, max_datagrams: int = MAX_DATAGRAMS_PER_POLL) -> list[Any]:
         """Read at most ``max_datagrams`` waiting datagrams; return their valid messages addressed to us."""
+        self._advance_signing_clock()
         messages: list[Any] = []
         for _ in range(max_datagrams):
             try:
@@ -111,6 +112,17 @@ class MavlinkLink:
                 self.remote = (address[0], address[1])
                 messages.extend(decoded)
         return messages
+
+    def _advance_signing_clock(self) -> None:
+        """Keep the outgoing signing timestamp at wall time (the spec's clock, not simulation time).
+
+        pymavlink adds only 1 (10 us) per frame signed, so without this the stream
+        falls behind by about a second per second, and after a minute pymavlink and
+        MAVProxy refuse a fresh vehicle stream as stale.
+        """
+        signing = self.mav.signing
+        if signing.sign_outgoing:
+            signing.timestamp = max(signing.timestamp, signing_timestamp())
 
     def decode_frames(self, data: bytes) -> list[Any]:
         """The valid messages addressed to us in ``data`` (one datagram's bytes), as :meth:`poll` keeps them."""

@@ -64,3 +64,22 @@ def test_policy() -> None:
 
 def test_timestamps_count_10us_since_2015() -> None:
     assert signing_timestamp(1_420_070_400 + 1.0) == 100_000
+
+
+def test_the_vehicle_signs_with_wall_time_however_many_frames_it_sends() -> None:
+    """pymavlink adds 10 us per signed frame; a link's clock must not fall behind wall time (stale to clients)."""
+    from firmware_sim.mavlink.link import LinkConfig, MavlinkLink
+
+    link = MavlinkLink(LinkConfig("test", ("127.0.0.1", 0), ("127.0.0.1", 9)), 1, 1)
+    try:
+        link.enable_signing(b"\x07" * 32, 0, require=False)
+        link.mav.signing.timestamp -= 90 * 100_000  # as after a minute and a half of pymavlink's counting
+        before = signing_timestamp()
+        link.poll()
+        link.mav.heartbeat_send(2, 12, 0, 0, 4)
+        assert link.mav.signing.timestamp > before  # the frame just sent carries (at least) wall time
+        ahead = link.mav.signing.timestamp = signing_timestamp() + 500_000
+        link.poll()
+        assert link.mav.signing.timestamp == ahead  # never backwards
+    finally:
+        link.close()

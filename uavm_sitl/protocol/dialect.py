@@ -19,6 +19,12 @@ is ``$UAVM_MAVLINK_CACHE``, else ``$XDG_CACHE_HOME/uavm-sitl/mavlink``, else
 ``~/.cache/uavm-sitl/mavlink`` (the temp directory if that is not writable); generation writes to a private directory first
 and renames the result into place, so concurrent processes do not race.
 
+Beside the module the cache keeps its bytecode for this interpreter
+(``uavm.<cache_tag>.pyc``), written once with :mod:`py_compile`: importing the
+1.8 MB source compiles it again in every process (0.6 s on an idle machine, several
+seconds under load) whenever ``PYTHONDONTWRITEBYTECODE`` is set or the cache is
+read-only, and every vehicle and tool start imports it.
+
 ``<include>`` is resolved the way mavgen resolves it, relative to the including
 file; the included files (common.xml, standard.xml, minimal.xml) are taken from
 pymavlink's bundled ``dialects/v20`` and copied next to ``uavm.xml`` in the
@@ -30,9 +36,11 @@ from __future__ import annotations
 import contextlib
 import functools
 import hashlib
+import importlib.machinery
 import importlib.util
 import io
 import os
+import py_compile
 import shutil
 import sys
 import tempfile
@@ -140,12 +148,35 @@ def _run_mavgen(xml_file: Path, out_py: Path) -> str:
 
 
 def _import_file(path: Path, name: str) -> ModuleType:
-    spec = importlib.util.spec_from_file_location(name, path)
+    """Import the generated module at ``path``, from its cached bytecode when there is one."""
+    bytecode = _bytecode(path)
+    if bytecode is not None:
+        loader = importlib.machinery.SourcelessFileLoader(name, str(bytecode))
+        spec = importlib.util.spec_from_file_location(name, bytecode, loader=loader)
+    else:
+        spec = importlib.util.spec_from_file_location(name, path)
     if spec is None or spec.loader is None:
         raise ProtocolError(f"cannot import generated dialect {path}")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+def _bytecode(source: Path) -> Path | None:
+    """The bytecode of ``source`` for this interpreter, compiled into the cache on first use; None if impossible."""
+    tag = sys.implementation.cache_tag
+    if tag is None:
+        return None
+    compiled = source.with_name(f"{source.stem}.{tag}.pyc")
+    if not compiled.is_file():
+        staged = compiled.with_name(f".{compiled.name}.{os.getpid()}")
+        try:  # staged, then renamed: a concurrent process never reads half a file
+            py_compile.compile(str(source), cfile=str(staged), doraise=True)
+            os.replace(staged, compiled)
+        except (OSError, py_compile.PyCompileError):
+            staged.unlink(missing_ok=True)
+            return None
+    return compiled
 
 
 def module_path() -> Path:

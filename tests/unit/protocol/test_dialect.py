@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import sys
 import tempfile
 from pathlib import Path
 from types import ModuleType
@@ -108,6 +109,25 @@ def test_dialect_xml_text_is_the_packaged_file() -> None:
 def test_load_dialect_is_cached(dialect: ModuleType) -> None:
     assert dialect_mod.load_dialect() is dialect
     assert Path(dialect.__file__).parent.parent == Path(os.environ["UAVM_MAVLINK_CACHE"])
+
+
+def test_the_module_loads_from_bytecode_compiled_once(dialect: ModuleType) -> None:
+    """Its bytecode sits in the cache, so no process compiles the 1.8 MB source again."""
+    source = dialect_mod.module_path()
+    compiled = source.with_name(f"uavm.{sys.implementation.cache_tag}.pyc")
+    assert Path(dialect.__file__) == compiled and compiled.is_file()
+    stamp = compiled.stat().st_mtime_ns
+    again = dialect_mod._import_file(source, "uavm_dialect_again")
+    assert compiled.stat().st_mtime_ns == stamp  # reused, not rewritten
+    assert again.MAVLINK_MSG_ID_UAVM_EE_SETPOINT == dialect.MAVLINK_MSG_ID_UAVM_EE_SETPOINT == 56000
+
+
+def test_a_cache_without_bytecode_still_imports_the_source(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    source = tmp_path / "uavm.py"
+    source.write_text("ANSWER = 42\n")
+    monkeypatch.setattr(sys.implementation, "cache_tag", None)  # an interpreter without bytecode
+    module = dialect_mod._import_file(source, "uavm_no_bytecode")
+    assert module.ANSWER == 42 and Path(module.__file__) == source
 
 
 def test_cache_key_follows_the_xml(tmp_path: Path) -> None:
