@@ -5,6 +5,7 @@
     uavm-sitl scenario NAME [--out DIR] [--duration S] [--set KEY=VALUE ...]
     uavm-sitl bench [--json] [--steps N] [--vehicle [--vehicle-seconds S] [--vehicle-runs N]]
     uavm-sitl demo [--speed X|max]
+    uavm-sitl soak [--sim-s S] [--seed N] [--env ENV] [--out DIR] [--window-s S] [--json FILE]
 
 User errors (unknown scenario or parameter, invalid value, unwritable output)
 print one line and exit with code 2; no stack trace.
@@ -52,6 +53,15 @@ def _build_parser() -> argparse.ArgumentParser:
     p_bench.add_argument("--vehicle-runs", type=int, default=3, help="vehicle runs; the median is reported (default 3)")
     p_demo = sub.add_parser("demo", help="fly the wall task end to end: vehicle, mission, recording, report in runs/")
     p_demo.add_argument("--speed", default="max", help="the vehicle's simulation speed (default max)")
+    # --- soak (uavm_sitl/soak.py) ---
+    p_soak = sub.add_parser("soak", help="fly firmware-sim --speed max for a long time and check links, rates, memory")
+    p_soak.add_argument("--sim-s", type=float, default=3600.0, help="simulated seconds to fly (default 3600)")
+    p_soak.add_argument("--seed", type=int, default=0, help="seed of the mission loops (default 0)")
+    p_soak.add_argument("--env", default="wall", help="the vehicle's environment: none, wall, springs (default wall)")
+    p_soak.add_argument("--out", type=Path, default=None, help="folder for recordings and logs (default ./runs/soak-...)")
+    p_soak.add_argument("--window-s", type=float, default=60.0, help="rate-check window in simulated s (default 60)")
+    p_soak.add_argument("--json", type=Path, default=None, metavar="FILE", help="also write the report as JSON")
+    # --- end soak ---
     return parser
 
 
@@ -231,8 +241,24 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+# --- soak (uavm_sitl/soak.py) ---
+def _cmd_soak(args: argparse.Namespace) -> int:
+    from uavm_sitl.soak import SoakOptions, check_json_path, run_soak, write_json
+
+    options = SoakOptions(sim_s=args.sim_s, seed=args.seed, env=args.env, out=args.out, window_s=args.window_s)
+    options.validate()
+    if args.json is not None:
+        check_json_path(args.json)
+    report = run_soak(options)
+    print(report.render())
+    if args.json is not None:
+        write_json(report, args.json)
+    return 0 if report.passed else 1
+# --- end soak ---
+
+
 _COMMANDS = {"model": _cmd_model, "params": _cmd_params, "scenario": _cmd_scenario, "bench": _cmd_bench,
-             "demo": _cmd_demo}  # fmt: skip
+             "demo": _cmd_demo, "soak": _cmd_soak}  # fmt: skip
 
 if __name__ == "__main__":
     sys.exit(main())
