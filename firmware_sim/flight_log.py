@@ -91,24 +91,95 @@ class FlightLog:
             f.close()
 
 
+#: The keys of one ``inputs.jsonl`` line, and the links a frame may name.
+_INPUT_KEYS = frozenset({"step", "link", "frame"})
+LINK_NAMES = frozenset({"gcs", "api"})
+#: The keys ``run.json`` may hold, and the values of start and env (``firmware-sim --start``, ``--env``).
+_RUN_KEYS = frozenset({"start", "env", "home"})
+_RUN_CHOICES = {"start": ("hover", "ground"), "env": ("none", "wall", "springs")}
+
+
 def read_inputs(directory: Path) -> Iterator[LoggedInput]:
-    """The logged inputs in order; UavmError naming the file and line for a damaged log."""
+    """The logged inputs in order; UavmError "FILE:LINE: reason" for a damaged or foreign log.
+
+    Each line must be one JSON object with exactly ``step`` (an integer >= 0, never
+    decreasing), ``link`` (gcs or api) and ``frame`` (hex text); the file must be UTF-8 and
+    end with a newline (a last line without one was cut short while it was written).
+    """
     path = directory / INPUTS_FILE
-    try:
-        lines = path.read_text().splitlines()
-    except OSError as exc:
-        raise UavmError(f"{path}: {exc.strerror or exc}") from None
+    text = _read_text(path)
+    lines = text.split("\n")
+    if lines[-1]:
+        raise UavmError(f"{path}:{len(lines)}: the last line has no newline: the file is cut short")
     last_step = -1
-    for number, line in enumerate(lines, start=1):
-        try:
-            item = json.loads(line)
-            entry = LoggedInput(int(item["step"]), str(item["link"]), bytes.fromhex(item["frame"]))
-        except (ValueError, KeyError, TypeError) as exc:
-            raise UavmError(f"{path}:{number}: not a logged input ({exc})") from None
+    for number, line in enumerate(lines[:-1], start=1):
+        entry = _input_of(line, path, number)
         if entry.step < last_step:
             raise UavmError(f"{path}:{number}: steps go backwards ({entry.step} after {last_step})")
         last_step = entry.step
         yield entry
+
+
+def _input_of(line: str, path: Path, number: int) -> LoggedInput:
+    where = f"{path}:{number}"
+    item = _json_object(line, path, number)
+    if item.keys() != _INPUT_KEYS:
+        raise UavmError(f"{where}: not a logged input: expected the keys frame, link, step, got {', '.join(sorted(item)) or 'none'}")
+    step, link, frame = item["step"], item["link"], item["frame"]
+    if not isinstance(step, int) or isinstance(step, bool) or step < 0:
+        raise UavmError(f"{where}: step must be an integer >= 0, got {step!r}")
+    if link not in LINK_NAMES:
+        raise UavmError(f"{where}: link must be gcs or api, got {link!r}")
+    try:
+        return LoggedInput(step, link, bytes.fromhex(frame))
+    except (ValueError, TypeError):
+        raise UavmError(f"{where}: frame must be hex text, got {str(frame)[:40]!r}") from None
+
+
+def _json_object(text: str, path: Path, line: int | None = None) -> dict[str, Any]:
+    """``text`` (line ``line`` of ``path``, or all of it) as one JSON object without duplicate keys;
+    UavmError "FILE:LINE: reason" (the line of the fault in a whole file)."""
+    where = f"{path}:{line}" if line is not None else str(path)
+
+    def no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for key, value in pairs:
+            if key in out:
+                raise _DuplicateKey(key)
+            out[key] = value
+        return out
+
+    try:
+        item = json.loads(text, object_pairs_hook=no_duplicates)
+    except _DuplicateKey as exc:
+        raise UavmError(f"{where}: the key {exc.args[0]!r} appears twice") from None
+    except json.JSONDecodeError as exc:
+        if not text.strip():
+            raise UavmError(f"{where}: {'empty line' if line is not None else 'empty file'}") from None
+        at = f"{path}:{exc.lineno if line is None else line}"
+        raise UavmError(f"{at}: not JSON: {exc.msg} (column {exc.colno})") from None
+    except RecursionError:
+        raise UavmError(f"{where}: not JSON: nested too deeply") from None
+    if not isinstance(item, dict):
+        raise UavmError(f"{where}: expected a JSON object, got {type(item).__name__}")
+    return item
+
+
+class _DuplicateKey(ValueError):
+    pass
+
+
+def _read_text(path: Path) -> str:
+    """The UTF-8 text of a log file; UavmError naming the file (and the line of a byte that is not UTF-8)."""
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise UavmError(f"{path}: {exc.strerror or exc}") from None
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = raw.count(b"\n", 0, exc.start) + 1
+        raise UavmError(f"{path}:{line}: not UTF-8 text (byte 0x{raw[exc.start]:02x})") from None
 
 
 def read_state(directory: Path) -> tuple[dict[str, Any], list[tuple[float, ...]]]:
@@ -129,14 +200,26 @@ def read_state(directory: Path) -> tuple[dict[str, Any], list[tuple[float, ...]]
 
 
 def read_run(directory: Path) -> dict[str, Any]:
-    """The start options of a logged run (``run.json``)."""
+    """The start options of a logged run (``run.json``), validated: start, env (text), home (LAT, LON, ALT)."""
+    from firmware_sim.mavlink.home import parse_home
+
     path = directory / RUN_FILE
-    try:
-        run = json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
-        raise UavmError(f"{path}: {exc}") from None
-    if not isinstance(run, dict):
-        raise UavmError(f"{path}: expected a JSON object")
+    run = _json_object(_read_text(path), path)
+    unknown = sorted(set(run) - _RUN_KEYS)
+    if unknown:
+        raise UavmError(f"{path}: unknown key {unknown[0]!r}; allowed: {', '.join(sorted(_RUN_KEYS))}")
+    for key, choices in _RUN_CHOICES.items():
+        if run.get(key) not in choices:
+            raise UavmError(f"{path}: {key} must be one of {', '.join(choices)}, got {run.get(key)!r}")
+    if "home" in run:
+        home = run["home"]
+        numbers = isinstance(home, list) and len(home) == 3 and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in home)
+        if not numbers:
+            raise UavmError(f"{path}: home must be [LAT, LON, ALT] (deg, deg, m AMSL), got {home!r}")
+        try:
+            parse_home(",".join(repr(float(x)) for x in home))
+        except UavmError as exc:
+            raise UavmError(f"{path}: home: {str(exc).removeprefix('--home ')}") from None
     return run
 
 

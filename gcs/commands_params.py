@@ -12,8 +12,9 @@ plugin call of its registry type (``get_param_int`` / ``get_param_float``).
   its STATUSTEXT reason.
 - ``save FILE``: every parameter as YAML ``NAME: value`` (floats as the shortest decimal of
   their float32), loadable by ``firmware-sim --params FILE`` and by ``params load``.
-- ``load FILE``: the whole file validated first (:func:`~gcs.commands_logic.parse_param_file`:
-  ParamSet.load's rules, errors with file and line; nothing is sent on any error), then the
+- ``load FILE``: the whole file validated first (:func:`uavm_sitl.params.read_param_file`, the
+  loader of ``firmware-sim --params``: errors with file, line and reason for bad encoding, YAML,
+  tags, names, duplicates, types and bounds; nothing is sent on any error), then the
   parameters settable in flight whose value differs are set and read back. Those fixed at
   the vehicle's start are skipped and reported, not an error: a saved file holds them too.
   If the vehicle's value of a skipped one differs from the file's, a warning says so (restart
@@ -32,7 +33,6 @@ from gcs.commands_logic import (
     checked_value,
     dump_params,
     param_rows,
-    parse_param_file,
     plan_param_load,
     show_value,
     spec_of,
@@ -41,8 +41,8 @@ from gcs.commands_view import param_lines, param_table
 from gcs.errors import Refused
 from gcs.link import Link
 from gcs.mission_file import settable_in_flight
-from uavm_sitl.errors import ParameterError, UavmError
-from uavm_sitl.params import Param
+from uavm_sitl.errors import UavmError
+from uavm_sitl.params import Param, read_param_file
 
 
 async def vehicle_values(link: Link) -> dict[str, float]:
@@ -155,12 +155,7 @@ def write_file(path: Path, text: str) -> None:
 
 
 async def run_load(args: argparse.Namespace) -> int:
-    path = Path(args.file)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ParameterError(f"{args.file}: cannot read the file: {getattr(exc, 'strerror', None) or exc}") from None
-    wanted = parse_param_file(text, args.file)  # the whole file before anything is sent (exit 2)
+    wanted = read_param_file(Path(args.file))  # the whole file before anything is sent (exit 2)
     async with Link(args.connect, args.timeout) as link:
         plan = plan_param_load(wanted, await vehicle_values(link))
         done = await set_checked(link, plan.to_set)

@@ -52,7 +52,12 @@ import yaml
 
 from uavm_sitl.errors import ParameterError, UavmError
 from uavm_sitl.params import PARAMETERS, settable_in_flight
-from uavm_sitl.protocol.mission_items import GLOBAL_XY_SCALE, LOCAL_XY_SCALE, MavCmd, MavFrame
+from uavm_sitl.protocol.mission_items import (
+    GLOBAL_XY_SCALE,
+    LOCAL_XY_SCALE,
+    MavCmd,
+    MavFrame,
+)
 
 FORMAT_VERSION = 1
 Frame = Literal["enu", "ned"]
@@ -894,7 +899,16 @@ class _Composer:
                 self.lines[path + (index,)] = child.start_mark.line + 1
                 out.append(self.build(child, path + (index,)))
             return out
-        return self.loader.construct_object(node, deep=True)
+        return self.scalar(node, path)
+
+    def scalar(self, node: yaml.Node, path: DocPath) -> object:
+        """A scalar as the safe loader reads it; a value its explicit tag cannot read ("!!float abc") is refused."""
+        try:
+            return self.loader.construct_object(node, deep=True)
+        except (ValueError, TypeError, OverflowError) as exc:  # ConstructorError (a MarkedYAMLError) passes on
+            where = format_path(path)
+            tag = str(node.tag).rsplit(":", 1)[-1]
+            raise self.error(node, f"{where + ': ' if where else ''}{node.value!r} is not a valid !!{tag} ({exc})") from None
 
     def _mapping(self, node: yaml.MappingNode, path: DocPath) -> dict[str, object]:
         out: dict[str, object] = {}
@@ -903,7 +917,7 @@ class _Composer:
             prefix = f"{where}: " if where else ""
             if key_node.tag == "tag:yaml.org,2002:merge":
                 raise self.error(key_node, f"{prefix}YAML merge keys (<<) are not supported: write the keys out")
-            key = self.loader.construct_object(key_node, deep=True) if isinstance(key_node, yaml.ScalarNode) else None
+            key = self.scalar(key_node, path) if isinstance(key_node, yaml.ScalarNode) else None
             if not isinstance(key, str):
                 shown = key_node.value if isinstance(key_node, yaml.ScalarNode) else "a collection"
                 raise self.error(key_node, f"{prefix}key {shown!r} is not text (YAML reads it as {_kind_of(key)}): quote it")

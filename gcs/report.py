@@ -652,10 +652,20 @@ def make_report(recording_path: Path, out_dir: Path, scenario_name: str | None =
     from uavm_sitl.report import compute_metrics, write_outputs
 
     recording = read_recording(recording_path)
+    if not recording.raw and not recording.metadata:
+        why = f" ({recording.problem})" if recording.problem else ""
+        raise UavmError(f"{recording_path}: not a recording of uavm-gcs record: no MCAP channel or metadata{why}")
     chosen_run = choose_run(recording) if run is None else run
     if chosen_run not in {r.run for r in recording.runs}:
         raise UavmError(f"--run {run}: the recording has runs {', '.join(str(r.run) for r in recording.runs)}")
-    data = run_data(recording, chosen_run)
+    try:
+        data = run_data(recording, chosen_run)
+    except UavmError as exc:
+        if recording.problem is None:
+            raise
+        raise UavmError(f"{exc} (the file is damaged or cut short: reading stopped early, {recording.problem})") from None
+    except (ValueError, KeyError, TypeError, IndexError, AttributeError) as exc:  # a message that is not what record writes
+        raise UavmError(f"{recording_path}: a message is not what uavm-gcs record writes ({type(exc).__name__}: {exc})") from None
     params = report_params(data, overrides or {})
     name = scenario_name or infer_scenario(data.force)
     scenario = get_scenario(name)
@@ -664,6 +674,7 @@ def make_report(recording_path: Path, out_dir: Path, scenario_name: str | None =
     provenance = {
         "recording": str(recording_path),
         "truncated": recording.truncated,
+        "problem": recording.problem,
         "scenario_inferred": scenario_name is None,
         **built.provenance,
     }
@@ -682,6 +693,13 @@ def run_report(args: argparse.Namespace) -> int:
     metrics, provenance, paths = make_report(
         args.recording, args.out, args.scenario, args.run_index, parse_assignments(args.set), args.duration
     )
+    if provenance["truncated"]:
+        problem = provenance["problem"]
+        print(
+            f"uavm-gcs report: warning: {args.recording} is cut short (no MCAP footer{f'; {problem}' if problem else ''}): "
+            f"the report covers what was written, up to step {provenance['steps'][1]}",
+            file=sys.stderr,
+        )
     if provenance["origin_placed_by"] is None:
         print(
             f"uavm-gcs report: warning: no end-effector set-point change of the {provenance['scenario']} scenario found; "

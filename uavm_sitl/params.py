@@ -257,32 +257,86 @@ class ParamSet(Mapping[str, float]):
 
     def load(self, path: Path) -> None:
         """Load a YAML mapping ``NAME: value``; all or nothing; errors name the file, the line and the reason."""
+        self._values.update(read_param_file(path))
+
+
+# --- parameter files (YAML ``NAME: value``) -------------------------------------------------
+def read_param_file(path: Path) -> dict[str, float | int]:
+    """The validated values of the parameter file at ``path`` (UTF-8 YAML mapping ``NAME: value``).
+
+    ParameterError ``FILE[:LINE]: reason`` (one line) for the first fault: unreadable, not
+    UTF-8, not YAML (syntax, control characters, a tag PyYAML's safe loader refuses), not a
+    mapping, a name that is not a plain key, an unknown name, a duplicate, a value that is
+    not a number (booleans, dates, null and text included), out of bounds. Nothing is applied.
+    """
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise ParameterError(f"{path}: cannot read the file: {exc.strerror or exc}") from None
+    try:
+        text = raw.decode("utf-8-sig")  # a UTF-8 byte-order mark is harmless
+    except UnicodeDecodeError as exc:
+        line = raw.count(b"\n", 0, exc.start) + 1
+        raise ParameterError(f"{path}:{line}: not UTF-8 text (byte 0x{raw[exc.start]:02x})") from None
+    return parse_param_text(text, str(path))
+
+
+def parse_param_text(text: str, filename: str) -> dict[str, float | int]:
+    """The validated values of parameter-file ``text``; errors name ``filename`` (see :func:`read_param_file`)."""
+    try:
+        root = yaml.compose(text, Loader=yaml.SafeLoader)
+    except yaml.YAMLError as exc:
+        line, reason = _yaml_fault(exc, text)
+        raise ParameterError(f"{filename}{line}: not valid YAML: {reason}") from None
+    if root is None:
+        raise ParameterError(f"{filename}: empty file: expected a mapping of NAME: value")
+    if not isinstance(root, yaml.MappingNode):
+        raise ParameterError(f"{filename}: expected a mapping of NAME: value")
+    values: dict[str, float | int] = {}
+    seen: set[str] = set()
+    for key_node, value_node in root.value:
+        line = key_node.start_mark.line + 1
+        if not isinstance(key_node, yaml.ScalarNode) or not isinstance(value_node, yaml.ScalarNode):
+            raise ParameterError(f"{filename}:{line}: expected NAME: value")
+        name = str(key_node.value)
+        if name in seen:
+            raise ParameterError(f"{filename}:{line}: {name} appears twice")
+        seen.add(name)
         try:
-            text = path.read_text()
-            root = yaml.compose(text, Loader=yaml.SafeLoader)
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ParameterError(f"{path}: {exc}") from None
-        except yaml.MarkedYAMLError as exc:  # one line: file, line, what YAML objects to
-            line = exc.problem_mark.line + 1 if exc.problem_mark is not None else 0
-            raise ParameterError(f"{path}:{line}: not valid YAML: {exc.problem}") from None
-        except yaml.YAMLError as exc:
-            raise ParameterError(f"{path}: not valid YAML: {exc}") from None
-        if not isinstance(root, yaml.MappingNode):
-            raise ParameterError(f"{path}: expected a mapping of NAME: value")
-        coerced: dict[str, float] = {}
-        for key_node, value_node in root.value:
-            line = key_node.start_mark.line + 1
-            if not isinstance(key_node, yaml.ScalarNode) or not isinstance(value_node, yaml.ScalarNode):
-                raise ParameterError(f"{path}:{line}: expected NAME: value")
-            name = str(key_node.value)
-            if name in coerced:
-                raise ParameterError(f"{path}:{line}: {name} appears twice")
-            value = yaml.SafeLoader(text).construct_object(value_node)
-            try:
-                coerced[name] = self.spec(name).coerce(value)
-            except ParameterError as exc:
-                raise ParameterError(f"{path}:{line}: {exc}") from None
-        self._values.update(coerced)
+            spec = ParamSet.spec(name)
+            values[name] = spec.coerce(_file_value(name, value_node))
+        except ParameterError as exc:
+            raise ParameterError(f"{filename}:{line}: {exc}") from None
+    return values
+
+
+def _file_value(name: str, node: yaml.ScalarNode) -> object:
+    """A scalar as the safe loader reads it; ParameterError for what is not a number there."""
+    loader = yaml.SafeLoader("")
+    try:
+        value = loader.construct_object(node)
+    except (yaml.YAMLError, ValueError, TypeError) as exc:  # an unknown tag, "!!float abc"
+        reason = exc.problem if isinstance(exc, yaml.MarkedYAMLError) and exc.problem else str(exc)
+        raise ParameterError(f"{name}: {reason}") from None
+    finally:
+        loader.dispose()
+    if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+        # true/false, dates, null, binary: YAML types that are not numbers, however coerce() would read them
+        raise ParameterError(f"{name}: {node.value!r} is not a number" if node.value else f"{name}: no value")
+    return value
+
+
+def _yaml_fault(exc: yaml.YAMLError, text: str) -> tuple[str, str]:
+    """(":LINE" or "", one-line reason) of a PyYAML error."""
+    if isinstance(exc, yaml.MarkedYAMLError):
+        mark = exc.problem_mark or exc.context_mark
+        reason = exc.problem or exc.context or type(exc).__name__
+        return (f":{mark.line + 1}" if mark is not None else ""), reason
+    if isinstance(exc, yaml.reader.ReaderError):  # a control character: no mark, a position in the text
+        line = text.count("\n", 0, exc.position) + 1
+        code = ord(exc.character) if isinstance(exc.character, str) else int(exc.character)
+        return f":{line}", f"character {code:#06x} is not allowed in a YAML file"
+    return "", str(exc).splitlines()[0]
 
 
 def parse_assignments(items: list[str]) -> dict[str, str]:

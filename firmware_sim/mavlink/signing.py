@@ -11,8 +11,9 @@ be replayed nor push the clock of a stream ahead (pymavlink's own check stores t
 timestamp before it compares the signature; this one does not). A link that does
 not require signing still signs what it sends and accepts both.
 
-The key file holds either 64 hex digits (the 32-byte key) or a passphrase, whose
-SHA-256 is the key (MAVProxy's ``signing key <passphrase>``). The key is never
+The key file holds one line: either 64 hex digits (the 32-byte key) or a passphrase,
+whose SHA-256 is the key (MAVProxy's ``signing key <passphrase>``); a line of hex
+digits only that is not 64 long is refused (see :func:`load_key`). The key is never
 logged, never sent and is not a parameter.
 """
 
@@ -32,19 +33,42 @@ INCOMPAT_SIGNED = 0x01
 SIGNING_EPOCH_UNIX_S = 1_420_070_400
 #: A new stream may start this far (10 us units: one minute) behind the newest timestamp seen.
 NEW_STREAM_WINDOW = 6_000_000
-_HEX_KEY = re.compile(r"^[0-9a-fA-F]{64}$")
+_HEX_DIGITS = re.compile(r"^[0-9a-fA-F]+$")
 
 
 def load_key(path: Path) -> bytes:
-    """The 32-byte key of a key file (64 hex digits, or a passphrase hashed with SHA-256)."""
+    """The 32-byte key of a key file: one line, 64 hex digits (optionally ``0x``) or a passphrase.
+
+    The passphrase's SHA-256 is the key (MAVProxy's ``signing key <passphrase>``). A line of
+    hex digits only (also grouped by spaces or colons) is taken as a hex key and must be 64
+    digits in one word: a key with a digit too few or too many (63, 65) is refused rather
+    than silently hashed as a passphrase, which would give a different key than the one
+    meant. Refused too: an empty file, more than one line, control characters, text that is
+    not UTF-8. UavmError "--signing-key FILE: reason"; errors never show the key.
+    """
+    where = f"--signing-key {path}"
     try:
-        text = path.read_text().strip()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UavmError(f"--signing-key {path}: cannot read it ({exc.__class__.__name__})") from None
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise UavmError(f"{where}: cannot read it ({exc.strerror or exc.__class__.__name__})") from None
+    try:
+        text = raw.decode("utf-8-sig").strip()
+    except UnicodeDecodeError:
+        raise UavmError(f"{where}: not UTF-8 text (a key file holds 64 hex digits or a passphrase)") from None
     if not text:
-        raise UavmError(f"--signing-key {path}: the file is empty")
-    if _HEX_KEY.match(text):
-        return bytes.fromhex(text)
+        raise UavmError(f"{where}: the file is empty")
+    if "\n" in text or "\r" in text:
+        raise UavmError(f"{where}: more than one line (a key file holds one: 64 hex digits or a passphrase)")
+    if any(ord(c) < 0x20 or ord(c) == 0x7F for c in text if c != "\t"):
+        raise UavmError(f"{where}: control characters (a key file holds 64 hex digits or a passphrase)")
+    digits = text[2:] if text[:2].lower() == "0x" else text
+    if _HEX_DIGITS.match(re.sub(r"[\s:]", "", digits)):  # hex digits only (perhaps grouped): a hex key was meant
+        if not _HEX_DIGITS.match(digits):
+            raise UavmError(f"{where}: hex digits with separators; write the 64 digits of a hex key as one word")
+        if len(digits) != 64:
+            raise UavmError(f"{where}: {len(digits)} hex digits; a hex key has exactly 64"
+                            " (a passphrase must not be hex digits only)")  # fmt: skip
+        return bytes.fromhex(digits)
     return hashlib.sha256(text.encode()).digest()
 
 

@@ -9,7 +9,7 @@ endpoint, which the recorder derives from the system id. Shown here:
 
 - SIGINT and SIGTERM mid-recording leave both files complete (the MCAP with its
   summary and footer, the tlog readable by pymavlink), with every Zenoh step;
-- ``kill -9`` leaves both readable up to the last periodic flush;
+- ``kill -9`` leaves both readable up to the last periodic flush, within 1 s of simulation time of the kill;
 - ``--duration`` stops the recorder by itself, in simulation time;
 - the recorder survives a vehicle restart (a second run, Zenoh renewed);
 - ``report`` on a recording of the wall scenario flown over MAVLink reproduces
@@ -230,38 +230,45 @@ def test_signal_finishes_both_files(hovering: tuple[Sim, list[str]], recorders: 
     assert ee and ee[-1].time_boot_ms == recording.topic("/mavlink/UAVM_EE_STATE")[-1].data["time_boot_ms"]
 
 
-def test_kill9_leaves_files_readable_to_the_last_flush(
-    hovering: tuple[Sim, list[str]], recorders: list[Recorder], tmp_path: Path
-) -> None:
-    sim, link = hovering
-    mcap_path, tlog_path = tmp_path / "k.mcap", tmp_path / "k.tlog"
-    rec = Recorder(link, mcap_path, "--flush", "0.5")
-    recorders.append(rec)
-    rec.wait_line("zenoh: receiving")
-    mark = _now_ms(sim)
-    sim.collect(0.5, keep=lambda m: False)
-    # the periodic flush must bring the mark to disk while the recorder runs
-    deadline = time.monotonic() + WALL_SAFETY_S
-    while True:
-        assert time.monotonic() < deadline, "the recorder never flushed the data of the mark"
-        recording = read_recording(mcap_path)
-        passivity = recording.topic(f"uavm/{sim.sysid}/passivity")
-        if passivity and passivity[-1].data["t"] * 1000.0 >= mark:
-            break
-        sim.collect(0.2, keep=lambda m: False)
-    rec.proc.kill()
-    assert rec.wait() == -signal.SIGKILL
+def test_kill9_leaves_files_readable_to_the_last_second(recorders: list[Recorder], tmp_path: Path) -> None:
+    """kill -9 mid-recording: both files readable, up to within 1 s of simulation time of the vehicle at the kill.
+
+    The vehicle's time at the kill comes from the test's own listener on the GCS link, not
+    from the recording. The recorder flushes every --flush S of *wall* time, S x speed of
+    simulation time, and what it has received but not yet written is lost: so a vehicle
+    at 1x (3,000 Zenoh samples/s, which the recorder keeps up with on a loaded machine;
+    at 5x it may fall more than a second behind) and --flush 0.2.
+    """
+    sim = start_sim(speed="1")
+    try:
+        mcap_path, tlog_path = tmp_path / "k.mcap", tmp_path / "k.tlog"
+        rec = Recorder(["--connect", sim.vehicle.api_url, "--zenoh", sim.vehicle.zenoh_endpoint], mcap_path, "--flush", "0.2")
+        recorders.append(rec)
+        rec.wait_line("zenoh: receiving")
+        _now_ms(sim)  # past the telemetry queued while the recorder started
+        sim.collect(1.5, keep=lambda m: False)  # mid-recording, at no particular moment
+        kill_ms = _now_ms(sim)
+        rec.proc.kill()
+        assert rec.wait() == -signal.SIGKILL
+        after_ms = _now_ms(sim)
+    finally:
+        stop_sim(sim)
 
     recording = read_recording(mcap_path)
     assert recording.truncated and recording.summary() is None
     steps = _zenoh_steps(recording, sim.sysid)
     for seqs in steps.values():
         _assert_contiguous(seqs)
-    assert recording.topic(f"uavm/{sim.sysid}/passivity")[-1].data["t"] * 1000.0 >= mark
+    last = {
+        "zenoh passivity": recording.topic(f"uavm/{sim.sysid}/passivity")[-1].data["t"] * 1000.0,
+        "MCAP ATTITUDE": recording.topic("/mavlink/ATTITUDE")[-1].data["time_boot_ms"],
+    }
     tlog = _tlog_messages(tlog_path)
     good = [m for m in tlog if m.get_type() != "BAD_DATA"]
     assert len(tlog) - len(good) <= 1  # at most a record cut in the middle, at the very end
-    assert max(m.time_boot_ms for m in good if m.get_type() == "ATTITUDE") >= mark - 20
+    last["tlog ATTITUDE"] = max(m.time_boot_ms for m in good if m.get_type() == "ATTITUDE")
+    for what, ms in last.items():
+        assert kill_ms - 1000.0 <= ms <= after_ms, f"{what}: last at {ms} ms, killed at {kill_ms} ms"
 
 
 def test_duration_stops_in_simulation_time(hovering: tuple[Sim, list[str]], recorders: list[Recorder], tmp_path: Path) -> None:
