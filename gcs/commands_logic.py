@@ -16,8 +16,9 @@ Interface
   :meth:`EeTarget.errors` (position m, orientation rad), :class:`Settle` ("it stopped moving").
 - Flight modes: :func:`px4_label` (MAVSDK FlightMode name -> PX4's "AUTO.LOITER").
 - Parameters: :func:`checked_value` (registry validation, "did you mean"), :func:`param_rows`
-  (list/filter), :func:`f32_decimal`, :func:`dump_params` / :func:`parse_param_file` (YAML
-  ``NAME: value``, the ``firmware-sim --params`` format, errors with file and line),
+  (list/filter), :func:`f32_decimal`, :func:`dump_params` (YAML
+  ``NAME: value``, the ``firmware-sim --params`` format, read back by
+  :func:`uavm_sitl.params.read_param_file`),
   :func:`plan_param_load` (what ``params load`` sets, leaves and skips).
 - Missions: :func:`mission_budget_s` (the default ``--sim-timeout`` of ``mission run``),
   :func:`item_label`, :class:`MissionFollower` (finished / failed from MISSION_CURRENT,
@@ -33,8 +34,6 @@ import struct
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Literal
-
-import yaml
 
 from firmware_sim.mavlink.home import Home
 from gcs import mission_file as mf
@@ -303,53 +302,6 @@ def _yaml_float(value: float) -> str:
         sign = "" if exponent.startswith(("-", "+")) else "+"
         return f"{mantissa}e{sign}{exponent}"
     return text
-
-
-def parse_param_file(text: str, filename: str) -> dict[str, float | int]:
-    """The values of a parameter file (YAML mapping NAME: value), all validated against the registry.
-
-    ParameterError "FILE:LINE: reason" for the first fault: YAML syntax, not a mapping, an
-    unknown name (with a "did you mean"), a duplicate, a value of the wrong type or out of
-    bounds. The same file loads with ``firmware-sim --params`` (ParamSet.load semantics).
-    """
-    try:
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
-    except yaml.MarkedYAMLError as exc:
-        mark = exc.problem_mark
-        line = f"{mark.line + 1}" if mark is not None else "?"
-        raise ParameterError(f"{filename}:{line}: not YAML: {exc.problem}") from None
-    except yaml.YAMLError as exc:
-        raise ParameterError(f"{filename}: not YAML: {exc}") from None
-    if node is None:
-        raise ParameterError(f"{filename}: empty file: expected a mapping of NAME: value")
-    if not isinstance(node, yaml.MappingNode):
-        raise ParameterError(f"{filename}:{node.start_mark.line + 1}: expected a mapping of NAME: value")
-    out: dict[str, float | int] = {}
-    for key_node, value_node in node.value:
-        where = f"{filename}:{key_node.start_mark.line + 1}"
-        if not isinstance(key_node, yaml.ScalarNode) or not isinstance(value_node, yaml.ScalarNode):
-            raise ParameterError(f"{where}: expected NAME: value")
-        name = str(key_node.value)
-        value = _scalar(value_node)
-        try:
-            spec, coerced = checked_value(name, value)
-        except ParameterError as exc:
-            raise ParameterError(f"{where}: {exc}") from None
-        if spec.name in out:
-            raise ParameterError(f"{where}: {spec.name} is given twice")
-        if name != spec.name:
-            raise ParameterError(f"{where}: unknown parameter {name!r} (did you mean {spec.name}?)")
-        out[spec.name] = coerced
-    return out
-
-
-def _scalar(node: yaml.ScalarNode) -> object:
-    """A YAML scalar as PyYAML's safe loader reads it (numbers, booleans, null, text)."""
-    loader = yaml.SafeLoader("")
-    try:
-        return loader.construct_object(node)
-    finally:
-        loader.dispose()
 
 
 @dataclass(frozen=True)

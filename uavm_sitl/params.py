@@ -60,9 +60,7 @@ class Param:
                 number = float(text)
             except ValueError:
                 raise ParameterError(f"{self.name}: {value!r} is not a number") from None
-        elif isinstance(value, bool):
-            number = float(value)
-        elif isinstance(value, (int, float)):
+        elif isinstance(value, (int, float)):  # bool is an int: True is 1
             number = float(value)
         else:
             raise ParameterError(f"{self.name}: {value!r} is not a number")

@@ -29,7 +29,7 @@ from gcs.commands_view import (
 )
 from gcs.link import StatusTexts, Text, reason_of
 from uavm_sitl.errors import ParameterError, UavmError
-from uavm_sitl.params import PARAMETERS, ParamSet
+from uavm_sitl.params import PARAMETERS, ParamSet, parse_param_text
 from uavm_sitl.protocol import frames
 
 MISSIONS = Path(__file__).resolve().parents[2] / "gcs" / "missions"
@@ -149,7 +149,7 @@ def test_saved_parameters_load_back_with_the_vehicles_loader(tmp_path: Path) -> 
     loaded = ParamSet()
     loaded.load(path)  # firmware-sim --params FILE
     assert {n: _f32(v) for n, v in loaded.items()} == vehicle
-    assert cl.parse_param_file(text, "p.yaml") == dict(loaded.items())
+    assert parse_param_text(text, "p.yaml") == dict(loaded.items())
     assert "UAV_DZ: 250.1\n" in text and "SIM_DT: 0.001\n" in text and "BAT1_N_CELLS: 12\n" in text and "GEAR_X: 0.4\n" in text
 
 
@@ -161,7 +161,7 @@ def test_any_value_in_bounds_survives_save_and_load(name: str, data: st.DataObje
         value = float(data.draw(st.integers(int(spec.min), int(spec.max))))
     else:
         value = _f32(data.draw(st.floats(spec.min, spec.max)))  # the vehicle's value as the wire carries it
-    loaded = cl.parse_param_file(cl.dump_params({name: value}), "f.yaml")
+    loaded = parse_param_text(cl.dump_params({name: value}), "f.yaml")
     assert spec.min <= loaded[name] <= spec.max
     assert _f32(loaded[name]) == _f32(min(max(value, spec.min), spec.max)) or loaded[name] in (spec.min, spec.max)
 
@@ -169,16 +169,16 @@ def test_any_value_in_bounds_survives_save_and_load(name: str, data: st.DataObje
 @pytest.mark.parametrize(("text", "words"), [
     ("UAV_DZ: 300\nEE_KP_T: 1e9\n", "f.yaml:2: EE_KP_T: 1000000000.0 is outside"),
     ("UAV_DZ: 300\nuav_dx: 1\n", r"f.yaml:2: unknown parameter 'uav_dx' \(did you mean UAV_D_X\?\)"),
-    ("UAV_DZ: 300\n  x: [\n", "f.yaml:2: not YAML"),
-    ("UAV_DZ: 300\nUAV_DZ: 100\n", "f.yaml:2: UAV_DZ is given twice"),
-    ("- UAV_DZ\n", "f.yaml:1: expected a mapping"),
+    ("UAV_DZ: 300\n  x: [\n", "f.yaml:2: not valid YAML"),
+    ("UAV_DZ: 300\nUAV_DZ: 100\n", "f.yaml:2: UAV_DZ appears twice"),
+    ("- UAV_DZ\n", "f.yaml: expected a mapping"),
     ("", "f.yaml: empty file"),
     ("UAV_DZ: [1, 2]\n", "f.yaml:1: expected NAME: value"),
     ("PC_Z_EN: 0.5\n", "f.yaml:1: PC_Z_EN: 0.5 is not an integer"),
 ])  # fmt: skip
 def test_bad_parameter_files_name_file_and_line(text: str, words: str) -> None:
     with pytest.raises(ParameterError, match=words):
-        cl.parse_param_file(text, "f.yaml")
+        parse_param_text(text, "f.yaml")
 
 
 def test_param_load_sets_changes_and_skips_start_only_parameters() -> None:
