@@ -412,7 +412,13 @@ class Commander:
 
     # --- offboard --------------------------------------------------------------------
     def offboard_setpoint(self, setpoint: OffboardSetpoint) -> None:
-        """A set-point streamed by the client; it drives the vehicle only in OFFBOARD."""
+        """A set-point streamed by the client; it drives the vehicle only in OFFBOARD.
+
+        A velocity beyond what the position controller flies (UAV_VEL_MAX_XY per horizontal
+        component, UAV_VEL_MAX_Z vertically, eq. 19) is refused: the set-point would run away.
+        """
+        if setpoint.velocity is not None:
+            self._check_velocity(setpoint.velocity)
         self._offboard.last_us = self._now_us
         self._offboard.setpoint = setpoint
         if self._failsafe.offboard_lost:
@@ -420,6 +426,14 @@ class Commander:
             self.events.append((SEVERITY_INFO, "Offboard set-points received again"))
         if self.mode == Px4Mode.OFFBOARD:
             self._task = self._offboard_task(setpoint)
+
+    def _check_velocity(self, velocity: tuple[float, float, float]) -> None:
+        limit_xy, limit_z = self.params["UAV_VEL_MAX_XY"], self.params["UAV_VEL_MAX_Z"]
+        east, north, up = velocity
+        if max(abs(east), abs(north)) > limit_xy or abs(up) > limit_z:
+            raise ProtocolError(
+                f"offboard: velocity ({east:g}, {north:g}, {up:g}) m/s ENU beyond UAV_VEL_MAX_XY {limit_xy:g} / UAV_VEL_MAX_Z {limit_z:g}"
+            )
 
     def _offboard_fresh(self) -> bool:
         last = self._offboard.last_us

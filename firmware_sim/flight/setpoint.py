@@ -8,9 +8,9 @@ controllers:
 - :func:`checked_setpoint`: a UAV position and yaw in {g} (ENU, m, rad),
   finite, within :data:`MAX_HORIZONTAL_M` of home and inside the altitude band.
 - :class:`EndEffectorLimits`: an end-effector pose x_e^des in {f} (FLU, m, RPY
-  rad, Section II), finite, within a margin of what the arm reaches within its
-  joint limits, and away from singularities of the arm's Jacobian and of the RPY
-  map T (eq. 8).
+  rad, Section II), finite, roll and yaw within +-pi, within a margin of what the
+  arm reaches within its joint limits, and away from singularities of the arm's
+  Jacobian and of the RPY map T (eq. 8).
 """
 
 from __future__ import annotations
@@ -101,6 +101,9 @@ class EndEffectorLimits:
         for name, value in zip(names, values, strict=True):
             if not math.isfinite(value):
                 raise ProtocolError(f"end-effector set-point {name} is not finite")
+        for name, value in (("roll", values[3]), ("yaw", values[5])):
+            if abs(value) > math.pi:  # the dialect's range, as the mission item's: a larger angle is a unit mistake
+                raise ProtocolError(f"end-effector {name} {value:.2f} rad beyond +-pi")
         if abs(values[4]) > MAX_EE_PITCH:
             raise ProtocolError(f"end-effector pitch {values[4]:.2f} rad beyond +-{MAX_EE_PITCH:.2f} (RPY singular)")
         pose = np.array(values)

@@ -13,7 +13,10 @@
   work in progress) *before* any echo: VALUE_OUT_OF_RANGE, READ_ONLY (fixed at start)
   or DOES_NOT_EXIST. MAVSDK 4 then reports that reason at once (ParamResult) instead
   of retrying on the unchanged echo and ending in TIMEOUT; clients that do not know
-  the message ignore it. A wrong param_type gets no PARAM_ERROR: the echo's type says it.
+  the message ignore it. A wrong param_type gets no PARAM_ERROR (the bundled common.xml
+  has no TYPE_MISMATCH): the echo's type says it. Checked in this order: unknown name,
+  param_type, fixed at start (READ_ONLY, whatever the value), the value (NaN, Inf,
+  fraction, out of range: VALUE_OUT_OF_RANGE).
 
 Values travel PX4-style (int32 byte-wise) through :mod:`uavm_sitl.protocol.param_codec`
 and exactly through :mod:`uavm_sitl.protocol.param_wire`.
@@ -30,7 +33,13 @@ from firmware_sim.mavlink.live_params import apply_live, start_only_reason
 from firmware_sim.vehicle import Vehicle
 from uavm_sitl.errors import ParameterError
 from uavm_sitl.params import PARAMETERS, ParamSet
-from uavm_sitl.protocol.param_codec import decode_param, encode_param, param_name
+from uavm_sitl.protocol.param_codec import (
+    MavParamType,
+    decode_param,
+    encode_param,
+    mav_type_of,
+    param_name,
+)
 from uavm_sitl.protocol.param_wire import received_raw_value, with_raw_value
 
 #: MAV_PARAM_ERROR values (common.xml).
@@ -109,20 +118,30 @@ class ParamsService:
             self._notify(f"unknown parameter {name!r}")
             self._send_error(link, msg, name, -1, PARAM_ERROR_DOES_NOT_EXIST)
             return
+        mav_type, expected = int(msg.param_type), mav_type_of(spec)
+        if mav_type != expected:  # no PARAM_ERROR (this dialect has no TYPE_MISMATCH): the echo's type tells the client
+            self._notify(f"param refused: {name} is {expected.name}, got param_type {_type_label(mav_type)}")
+            self.send_value(link, name)
+            return
+        read_only = start_only_reason(name)
         try:
-            value = decode_param(spec, received_raw_value(msg), int(msg.param_type))
-        except ParameterError as exc:  # the wrong param_type: the echo's type tells the client
+            if read_only is not None:  # before the value: any value is refused, NaN included
+                raise ParameterError(read_only)
+            apply_live(self.params, self.vehicle, name, decode_param(spec, received_raw_value(msg), mav_type))
+        except ParameterError as exc:
             self._notify(f"param refused: {exc}")
-        else:
-            try:
-                apply_live(self.params, self.vehicle, name, value)
-            except ParameterError as exc:
-                self._notify(f"param refused: {exc}")
-                read_only = start_only_reason(name) is not None
-                self._send_error(link, msg, name, -1, PARAM_ERROR_READ_ONLY if read_only else PARAM_ERROR_VALUE_OUT_OF_RANGE)
+            code = PARAM_ERROR_READ_ONLY if read_only is not None else PARAM_ERROR_VALUE_OUT_OF_RANGE
+            self._send_error(link, msg, name, -1, code)
         self.send_value(link, name)
 
     @staticmethod
     def _send_error(link: MavlinkLink, request: Any, name: str, index: int, error: int) -> None:
         """PARAM_ERROR to the sender of ``request``: by name (index -1) or by index."""
         link.mav.param_error_send(request.get_srcSystem(), request.get_srcComponent(), name.encode(), index, error)
+
+
+def _type_label(mav_type: int) -> str:
+    try:
+        return MavParamType(mav_type).name
+    except ValueError:
+        return str(mav_type)
