@@ -377,6 +377,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--zenoh-listen", metavar="ENDPOINT",
                    help="peer listen endpoint (default tcp/127.0.0.1:7447+N; tcp/127.0.0.1:0 for any free port)")
     p.add_argument("--zenoh-connect", metavar="ENDPOINT", help="Zenoh router to connect to, e.g. tcp/127.0.0.1:7447")
+    p.add_argument("--zenoh-auth", type=Path, metavar="FILE",
+                   help="Zenoh access control: a YAML access file (the vehicle's user/password, the users that may "
+                   "subscribe); only authenticated subscribers read uavm/<sysid>/**, nobody else publishes there")  # fmt: skip
     p.add_argument("--signing-key", type=Path, metavar="FILE",
                    help="MAVLink 2 signing key: 64 hex digits or a passphrase (SHA-256, as MAVProxy's signing key)")
     p.add_argument("--signing-require", default="gcs", metavar="LINKS",
@@ -407,7 +410,7 @@ def config_from_args(argv: Sequence[str] | None) -> NodeConfig:
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
         raise UavmError(f"--duration must be a positive number of seconds, got {args.duration}")
     load_params(params_file, overrides)  # validate here, so a bad file or --set fails before anything binds
-    zenoh = check_settings(args.zenoh_mode, args.zenoh_listen, args.zenoh_connect)
+    zenoh = check_settings(args.zenoh_mode, args.zenoh_listen, args.zenoh_connect, args.zenoh_auth)
     return NodeConfig(
         instance=args.instance,
         speed=parse_speed(args.speed),
@@ -452,24 +455,40 @@ class _Replay:
         return self._entries[start : self._next]
 
 
-def _install_signal_handlers(node: Node) -> None:
-    def request_stop(signum: int, frame: FrameType | None) -> None:
-        node.stop_requested = True
+class _StopSignal:
+    """SIGINT/SIGTERM as a stop request, installed before anything binds so that an early signal is kept.
 
-    signal.signal(signal.SIGINT, request_stop)
-    signal.signal(signal.SIGTERM, request_stop)
+    A signal while the node is being built (ports, Zenoh, log files) would otherwise
+    kill the process with the default action and leave its log files empty.
+    """
+
+    def __init__(self) -> None:
+        self.received = False
+        self.node: Node | None = None
+        signal.signal(signal.SIGINT, self._request_stop)
+        signal.signal(signal.SIGTERM, self._request_stop)
+
+    def _request_stop(self, signum: int, frame: FrameType | None) -> None:
+        self.received = True
+        if self.node is not None:
+            self.node.stop_requested = True
+
+    def attach(self, node: Node) -> None:
+        self.node = node
+        node.stop_requested = node.stop_requested or self.received  # a signal during the build stops it at once
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``firmware-sim``; returns the exit code (0 clean stop, 1 divergence, 2 usage)."""
     logging.basicConfig(level=logging.INFO, format="firmware-sim: %(message)s", stream=sys.stderr)
+    stop = _StopSignal()
     try:
         config = config_from_args(argv)
         node = Node(config)
     except UavmError as exc:
         print(f"firmware-sim: error: {exc}", file=sys.stderr)
         return 2
-    _install_signal_handlers(node)
+    stop.attach(node)
     print(node.readiness_line(), flush=True)
     if config.zenoh_wait_s:
         _wait_for_zenoh_subscribers(node, config.zenoh_wait_s)

@@ -3,7 +3,8 @@
 Interface (used by :mod:`firmware_sim.node`):
 
 - :class:`ZenohSettings` and :func:`check_settings`: ``--zenoh-mode``,
-  ``--zenoh-listen``, ``--zenoh-connect``, validated without importing zenoh.
+  ``--zenoh-listen``, ``--zenoh-connect``, ``--zenoh-auth``, validated without
+  importing zenoh (the access file is read and checked here, before anything binds).
 - :func:`open_publisher` (sysid, dT, settings, speed) -> :class:`ZenohPublisher`,
   or None when the mode is ``off`` (zenoh is then never imported). Raises
   :class:`~uavm_sitl.errors.UavmError` when the session cannot be opened (the
@@ -23,6 +24,15 @@ connect to the listen endpoint. ``client``: the session connects to the router
 at ``--zenoh-connect`` and listens on nothing. Multicast scouting is disabled
 in both (CI machines may lack multicast), so nothing is discovered that was
 not named. ``off``: no session.
+
+Access control (``--zenoh-auth FILE``, :mod:`uavm_sitl.zenoh_security`): a peer
+accepts only the subscribers of the access file (zenoh's user/password
+handshake) and lets them do nothing but subscribe to ``uavm/<sysid>/**``; the
+dictionary file zenoh needs exists only while the session opens (mode 0600, a
+private temporary folder). A client presents the vehicle's credentials to its
+router, which enforces (``zenoh_security.router_config``). ``--zenoh-auth`` with
+a peer's ``--zenoh-connect`` is refused: the remote would not be authenticated,
+so the vehicle's ACL would send it nothing.
 
 Delivery. Publishers are declared reliable with congestion control BLOCK: a put
 waits for room in zenoh's transmission queue instead of dropping, so a
@@ -59,7 +69,8 @@ import logging
 import math
 import socket
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
 from uavm_sitl.errors import ProtocolError, UavmError
@@ -69,6 +80,13 @@ from uavm_sitl.protocol.zenoh_schema import (
     check_endpoint,
     encoding_of,
     key_of,
+)
+from uavm_sitl.zenoh_security import (
+    VehicleAccess,
+    apply,
+    load_access,
+    private_dictionary,
+    vehicle_entries,
 )
 
 if TYPE_CHECKING:
@@ -103,10 +121,13 @@ class ZenohSettings:
     mode: ZenohMode = "peer"
     listen: str | None = None  # peer only; None: DEFAULT_LISTEN
     connect: str | None = None  # client: the router (required); peer: optional
+    access: VehicleAccess | None = field(default=None, repr=False)  # --zenoh-auth; None: open to anyone
 
 
-def check_settings(mode: str, listen: str | None = None, connect: str | None = None) -> ZenohSettings:
-    """Validated settings; UavmError saying what is wrong (nothing is opened here)."""
+def check_settings(
+    mode: str, listen: str | None = None, connect: str | None = None, auth: Path | None = None
+) -> ZenohSettings:
+    """Validated settings; UavmError saying what is wrong (nothing is opened here; ``auth`` is read and checked)."""
     if mode not in ZENOH_MODES:
         raise UavmError(f"--zenoh-mode must be one of {', '.join(ZENOH_MODES)}, got {mode!r}")
     try:
@@ -122,7 +143,18 @@ def check_settings(mode: str, listen: str | None = None, connect: str | None = N
         raise UavmError("--zenoh-mode client needs --zenoh-connect ENDPOINT (the router, e.g. tcp/127.0.0.1:7447)")
     if mode == "client" and listen is not None:
         raise UavmError("--zenoh-listen is for --zenoh-mode peer; a client only connects")
-    return ZenohSettings(mode, listen, connect)  # type: ignore[arg-type]  # mode checked above
+    access = None
+    if auth is not None:
+        if mode == "off":
+            raise UavmError("--zenoh-auth needs --zenoh-mode peer or client, not off")
+        if mode == "peer" and connect is not None:
+            raise UavmError("--zenoh-auth with a peer's --zenoh-connect: the remote is not authenticated, so the "
+                            "access control would send it nothing; use --zenoh-mode client with a router that enforces")  # fmt: skip
+        access = load_access(auth)
+        if mode == "client" and access.vehicle is None:
+            raise UavmError(f"{access.source}: --zenoh-mode client needs the vehicle's credentials "
+                            "('vehicle: {user, password}') to present to the router")  # fmt: skip
+    return ZenohSettings(mode, listen, connect, access)  # type: ignore[arg-type]  # mode checked above
 
 
 def batch_steps_for(speed: float | None, dt: float) -> int:
@@ -143,6 +175,16 @@ def open_publisher(
     return ZenohPublisher(sysid, dt, settings, batch_steps_for(speed, dt))
 
 
+def describe_access(access: VehicleAccess | None, mode: str) -> str:
+    """The readiness line's note on access control ("" when there is none); never a password."""
+    if access is None:
+        return ""
+    if mode == "client":
+        return f" (as {access.vehicle.user if access.vehicle else '?'}; the router enforces access)"
+    users = len(access.subscribers)
+    return f" (access control: {users} subscriber{'s' if users != 1 else ''}, nobody else publishes)"
+
+
 class ZenohPublisher:
     """One zenoh session and three publishers (wrench, command wrench, passivity) of one vehicle."""
 
@@ -155,7 +197,7 @@ class ZenohPublisher:
         self.settings = settings
         self.batch_steps = batch_steps
         self._dt = float(dt)
-        self._session, self.endpoint = _open_session(settings)
+        self._session, self.endpoint = _open_session(settings, sysid)
         self._buffers = {kind: PayloadBuffer(kind) for kind in Kind}
         self._wrench = self._buffers[Kind.WRENCH]
         self._command = self._buffers[Kind.COMMAND_WRENCH]
@@ -174,10 +216,12 @@ class ZenohPublisher:
 
     def describe(self) -> str:
         """The readiness line's part: ``zenoh listen tcp/127.0.0.1:PORT`` (peer) or ``zenoh connect ENDPOINT``."""
+        note = describe_access(self.settings.access, self.settings.mode)
         if self.settings.mode == "client":
-            return f"zenoh connect {self.settings.connect}"
+            return f"zenoh connect {self.settings.connect}{note}"
         text = f"zenoh listen {self.endpoint}"
-        return text if self.settings.connect is None else f"{text} connect {self.settings.connect}"
+        text = text if self.settings.connect is None else f"{text} connect {self.settings.connect}"
+        return f"{text}{note}"
 
     def has_subscribers(self) -> bool:
         """True when every key has a matching subscriber somewhere (zenoh's matching status)."""
@@ -274,7 +318,7 @@ def _listen_candidates(listen: str) -> list[str]:
         raise UavmError(f"zenoh: cannot listen on {listen}: {exc}") from None
 
 
-def _config(zenoh: Any, settings: ZenohSettings, listen: str | None) -> Any:
+def _config(zenoh: Any, settings: ZenohSettings, listen: str | None, sysid: int = 1, dictionary: str | None = None) -> Any:
     conf = zenoh.Config()
     conf.insert_json5("mode", f'"{settings.mode}"')
     conf.insert_json5("scouting/multicast/enabled", "false")
@@ -290,22 +334,34 @@ def _config(zenoh: Any, settings: ZenohSettings, listen: str | None) -> Any:
         # for a client by zenoh's defaults (which fail at once)
         conf.insert_json5("connect/exit_on_failure", "true")
         conf.insert_json5("connect/timeout_ms", str(CONNECT_TIMEOUT_MS))
+    if settings.access is not None:
+        apply(conf, vehicle_entries(sysid, settings.access, settings.mode, dictionary))
     return conf
 
 
-def _open_session(settings: ZenohSettings) -> tuple[Any, str | None]:
+def _open(zenoh: Any, settings: ZenohSettings, listen: str | None, sysid: int) -> Any:
+    """zenoh.open with the settings; a peer with access control gets its dictionary for the moment it opens."""
+    if settings.access is None or settings.mode != "peer":
+        return zenoh.open(_config(zenoh, settings, listen, sysid))
+    with private_dictionary(settings.access.subscribers) as dictionary:
+        return zenoh.open(_config(zenoh, settings, listen, sysid, dictionary))
+
+
+def _open_session(settings: ZenohSettings, sysid: int = 1) -> tuple[Any, str | None]:
     """(session, listen endpoint or None); UavmError with zenoh's reason when it cannot be opened."""
     zenoh = _import_zenoh()
     zenoh.try_init_log_from_env()  # RUST_LOG=warn shows zenoh's own diagnostics
     if settings.mode == "client":
         try:
-            return zenoh.open(_config(zenoh, settings, None)), None
+            return _open(zenoh, settings, None, sysid), None
         except Exception as exc:  # noqa: BLE001 - zenoh.ZError, re-raised as a user error
-            raise UavmError(f"zenoh: cannot connect to {settings.connect}: {exc}") from None
+            who = "" if settings.access is None or settings.access.vehicle is None else (
+                f" (refused as user {settings.access.vehicle.user!r}? the router's dictionary must hold the vehicle's password)")
+            raise UavmError(f"zenoh: cannot connect to {settings.connect}: {exc}{who}") from None
     candidates = _listen_candidates(settings.listen or DEFAULT_LISTEN)
     for i, endpoint in enumerate(candidates):
         try:
-            return zenoh.open(_config(zenoh, settings, endpoint)), endpoint
+            return _open(zenoh, settings, endpoint, sysid), endpoint
         except Exception as exc:  # noqa: BLE001 - zenoh.ZError, re-raised as a user error
             if i + 1 < len(candidates) and "in use" in str(exc):
                 continue  # the probed port was taken in between: try another

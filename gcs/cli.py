@@ -22,11 +22,13 @@ import argparse
 import importlib
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 from typing import NoReturn
 
 from gcs.endpoints import DEFAULT_CONNECT
 from gcs.errors import VehicleFailed
 from uavm_sitl.errors import UavmError
+from uavm_sitl.zenoh_security import credentials_argument  # --zenoh-auth
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 DEFAULT_TIMEOUT_S = 10.0
@@ -49,6 +51,15 @@ def common_options() -> argparse.ArgumentParser:
                         help=f"wall seconds to wait for the vehicle (default {DEFAULT_TIMEOUT_S:g})")
     common.add_argument("--zenoh", metavar="ENDPOINT",
                         help="the vehicle's Zenoh endpoint (default tcp/127.0.0.1:7447+sysid-1)")  # fmt: skip
+    # --- zenoh access control (uavm_sitl.zenoh_security) ---
+    common.add_argument("--zenoh-auth", type=credentials_argument, metavar="FILE",
+                        help="Zenoh credentials (YAML: user, password) for a vehicle started with --zenoh-auth")  # fmt: skip
+    # --- end zenoh access control ---
+    # --- signing (gcs.signing_relay) ---
+    common.add_argument("--signing-key", type=Path, metavar="FILE",
+                        help="sign every MAVLink frame sent (MAVLink 2 signing) with the key in FILE (64 hex digits or"
+                             " a passphrase, as firmware-sim --signing-key) and accept only frames signed with it")  # fmt: skip
+    # --- end signing ---
     return common
 
 
@@ -67,8 +78,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not args.timeout > 0:
         print("uavm-gcs: error: --timeout must be > 0", file=sys.stderr)
         return EXIT_USAGE
+    from gcs import signing_relay
+
     try:
-        return int(args.run(args))
+        with signing_relay.around(args):  # --signing-key: the command talks through a signing relay
+            return int(args.run(args))
     except VehicleFailed as exc:
         print(f"uavm-gcs: failed: {exc}", file=sys.stderr)
         return EXIT_FAILED

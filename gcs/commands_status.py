@@ -45,12 +45,12 @@ _HEALTH_FLAGS = {
 }  # fmt: skip
 
 
-def read_passivity(endpoint: str, system_id: int) -> Passivity:
+def read_passivity(endpoint: str, system_id: int, credentials: Any = None) -> Passivity:
     """One passivity sample of vehicle ``system_id`` at Zenoh ``endpoint`` (blocking); UavmError if none."""
     from uavm_sitl.protocol.zenoh_schema import Kind, PassivitySample
     from uavm_sitl.zenoh_client import TelemetryStream, open_session
 
-    session = open_session(endpoint, timeout_s=ZENOH_CONNECT_S)
+    session = open_session(endpoint, timeout_s=ZENOH_CONNECT_S, credentials=credentials)
     try:
         with TelemetryStream(session, system_id, kinds=(Kind.PASSIVITY,), maxsize=64) as stream:
             try:
@@ -65,9 +65,9 @@ def read_passivity(endpoint: str, system_id: int) -> Passivity:
                      bool(sample.pc_z_active), bool(sample.pc_w_active))  # fmt: skip
 
 
-async def _zenoh(status: VehicleStatus, endpoint: str) -> None:
+async def _zenoh(status: VehicleStatus, endpoint: str, credentials: Any = None) -> None:
     try:
-        status.passivity = await asyncio.to_thread(read_passivity, endpoint, status.system_id)
+        status.passivity = await asyncio.to_thread(read_passivity, endpoint, status.system_id, credentials)
     except UavmError as exc:
         status.zenoh_error = str(exc).split(" at /", 1)[0]  # zenoh's errors end in its Rust source location
 
@@ -76,13 +76,13 @@ def _latest_fields(link: Link, name: str) -> Watch[dict[str, Any]]:
     return link.watch(link.messages(name))
 
 
-async def collect(link: Link, zenoh: str | None) -> VehicleStatus:
+async def collect(link: Link, zenoh: str | None, zenoh_credentials: Any = None) -> VehicleStatus:
     """A :class:`VehicleStatus` of the vehicle on ``link``."""
     await link.dialect()
     clock = await link.clock()
     tel = link.telemetry
     status = VehicleStatus(link.system_id, link.url, zenoh_endpoint=vehicle_zenoh_endpoint(link.system_id, zenoh))
-    zenoh_task = asyncio.ensure_future(_zenoh(status, status.zenoh_endpoint))
+    zenoh_task = asyncio.ensure_future(_zenoh(status, status.zenoh_endpoint, zenoh_credentials))
     watches: dict[str, Watch[Any]] = {
         "mode": link.watch(tel.subscribe_flight_mode()), "armed": link.watch(tel.subscribe_armed()),
         "landed": link.watch(tel.subscribe_landed_state()), "pv": link.watch(tel.subscribe_position_velocity_ned()),
@@ -127,7 +127,7 @@ def _fill(status: VehicleStatus, got: dict[str, Any]) -> None:
 
 async def run_status(args: argparse.Namespace) -> int:
     async with Link(args.connect, args.timeout) as link:
-        status = await collect(link, args.zenoh)
+        status = await collect(link, args.zenoh, getattr(args, "zenoh_auth", None))
     if args.json:
         print(json.dumps(status.as_json(), indent=2))
     elif sys.stdout.isatty() and not args.plain:

@@ -6,6 +6,13 @@ port), ``tcpout://HOST:PORT``, ``serial:///dev/ttyUSB0:57600``. The default is t
 API link of instance 0 as PX4 lays it out: ``udpin://0.0.0.0:14540``.
 :func:`pymavlink_url` turns one into pymavlink's ``udpin:HOST:PORT`` form.
 
+With ``--signing-key`` a local relay stands between the client and the vehicle
+(:mod:`gcs.signing_relay`): :func:`relayed` routes a ``--connect`` URL through it for
+the duration of a command, :func:`parse_connect` then returns an :class:`Endpoint`
+whose :attr:`~Endpoint.via` is the relay's client side. Messages name the user's URL
+(:attr:`Endpoint.mavsdk_url`); clients connect to :attr:`Endpoint.mavsdk_connect_url`
+(MAVSDK) or :attr:`Endpoint.pymavlink_url` (pymavlink), which lead to the relay.
+
 Zenoh: a vehicle of system id S listens on ``tcp/127.0.0.1:7447+(S-1)`` unless it
 was started otherwise (:func:`uavm_sitl.ports.zenoh_endpoint`); ``--zenoh
 ENDPOINT`` overrides it.
@@ -13,7 +20,9 @@ ENDPOINT`` overrides it.
 
 from __future__ import annotations
 
+import contextlib
 import re
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 from uavm_sitl.errors import UavmError
@@ -32,18 +41,43 @@ class Endpoint:
     scheme: str  # udpin, udpout, tcpout, tcpin, serial
     host: str  # or the device path for serial
     port: int  # or the baud rate for serial (0: the device's default)
+    via: Endpoint | None = None  # the signing relay's client side, while one stands in between
 
     @property
     def mavsdk_url(self) -> str:
+        """The URL as the user gave it (MAVSDK syntax), for messages."""
         if self.scheme == "serial":
             return f"serial://{self.host}:{self.port}" if self.port else f"serial://{self.host}"
         return f"{self.scheme}://{self.host}:{self.port}"
 
     @property
+    def mavsdk_connect_url(self) -> str:
+        """Where MAVSDK connects: the relay's client side if there is one, else :attr:`mavsdk_url`."""
+        return (self.via or self).mavsdk_url
+
+    @property
     def pymavlink_url(self) -> str:
-        if self.scheme == "serial":
-            return self.host
-        return f"{_PYMAVLINK_SCHEMES[self.scheme]}:{self.host}:{self.port}"
+        """Where pymavlink connects (its syntax): the relay's client side if there is one."""
+        target = self.via or self
+        if target.scheme == "serial":
+            return target.host
+        return f"{_PYMAVLINK_SCHEMES[target.scheme]}:{target.host}:{target.port}"
+
+
+#: --connect endpoints routed through a signing relay: (scheme, host, port) -> the relay's client side.
+_RELAYS: dict[tuple[str, str, int], Endpoint] = {}
+
+
+@contextlib.contextmanager
+def relayed(url: str, via: Endpoint) -> Iterator[None]:
+    """While inside, :func:`parse_connect` of ``url`` (the same endpoint) leads to ``via``."""
+    endpoint = parse_connect(url)
+    key = (endpoint.scheme, endpoint.host, endpoint.port)
+    _RELAYS[key] = via
+    try:
+        yield
+    finally:
+        _RELAYS.pop(key, None)
 
 
 def parse_connect(url: str) -> Endpoint:
@@ -53,7 +87,7 @@ def parse_connect(url: str) -> Endpoint:
         scheme, host, port = match.group(1), match.group(2) or "0.0.0.0", int(match.group(3))
         if not 1 <= port <= 65535:
             raise UavmError(f"--connect {url!r}: port must be 1..65535")
-        return Endpoint(scheme, host, port)
+        return Endpoint(scheme, host, port, _RELAYS.get((scheme, host, port)))
     serial = _SERIAL.match(url.strip())
     if serial:
         return Endpoint("serial", serial.group(1), int(serial.group(2) or 0))

@@ -30,7 +30,13 @@ Interface
   ``MissionRawError``, ...) into :class:`~gcs.errors.Refused` carrying the vehicle's reason:
   the vehicle answers a refused command with COMMAND_ACK DENIED *and* a STATUSTEXT saying
   why (sent just before the ACK), so the first warning after the request, waited for at
-  most :data:`REASON_WAIT_S` of wall time, is the reason. No answer at all is NoVehicle.
+  most :data:`REASON_WAIT_S` of wall time, is the reason. No answer at all is NoVehicle;
+  when the vehicle's telemetry still arrives (:meth:`Link.heard`, :data:`HEARD_WAIT_S`) the
+  message says that the vehicle ignores our commands and asks about signing (a vehicle
+  that requires signatures drops unsigned or wrongly signed frames without a word).
+- Signing: with ``uavm-gcs --signing-key`` the ``--connect`` endpoint leads to the local
+  relay of :mod:`gcs.signing_relay` (:attr:`gcs.endpoints.Endpoint.via`); MAVSDK connects
+  there, :attr:`Link.url` stays the user's URL and :attr:`Link.signed` is True.
 - :func:`first` -- the first value of a subscription within a wall timeout (None if none).
 
 Time: MAVSDK retries on wall time (commands 0.5 s, parameters and missions a few
@@ -71,9 +77,12 @@ REASON_WAIT_S = 0.5
 LINK_LOSS_S = 3.0
 #: STATUSTEXT severities (MAVSDK StatusTextType values) that can carry a refusal's reason: WARNING and worse.
 WARNING_LEVEL = 3
+#: Wall seconds to wait for telemetry when a request got no answer: heard means the vehicle ignores us.
+HEARD_WAIT_S = 1.0
 #: A step back of the vehicle's time_boot_ms larger than this (ms) is a restart of the vehicle process.
 RESTART_BACKSTEP_MS = 1000
 _RESULT_NO_ANSWER = frozenset({"TIMEOUT", "NO_SYSTEM", "CONNECTION_ERROR"})
+_RESULT_PARAMETER_FAILED = frozenset({"PARAMETER_ERROR"})  # ActionError of set_takeoff_altitude & co.: also a timeout
 _REFUSED_PREFIX = re.compile(r"^[\w .-]*?\brefused:\s*", re.IGNORECASE)
 _log = logging.getLogger("gcs.mavsdk")
 _logging_routed = False
@@ -272,7 +281,10 @@ class Link:
     """A MAVSDK session with the first autopilot on ``connect`` (see the module docstring)."""
 
     def __init__(self, connect: str, timeout_s: float) -> None:
-        self.url = parse_connect(connect).mavsdk_url
+        endpoint = parse_connect(connect)
+        self.url = endpoint.mavsdk_url  # as the user gave it: what messages name
+        self._connect_url = endpoint.mavsdk_connect_url  # where MAVSDK connects (the signing relay, if any)
+        self.signed = endpoint.via is not None  # --signing-key: a gcs.signing_relay signs what MAVSDK sends
         self.timeout_s = timeout_s
         self.system_id = 0
         self.texts = StatusTexts()
@@ -308,7 +320,7 @@ class Link:
         self._config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
         self._mavsdk = Mavsdk(self._config)
         try:
-            await self._mavsdk.add_any_connection(self.url)
+            await self._mavsdk.add_any_connection(self._connect_url)
         except MavsdkConnectionError as exc:
             raise NoVehicle(f"cannot open {self.url}: {exc}") from None
         self._system = await self._mavsdk.first_autopilot(timeout_s=self.timeout_s)
@@ -445,13 +457,33 @@ class Link:
     async def refusal(self, what: str, exc: Exception, mark: int) -> Exception:
         """The error to raise for the plugin error ``exc`` of request ``what`` sent after texts ``mark``.
 
-        No answer (TIMEOUT, NO_SYSTEM, CONNECTION_ERROR): NoVehicle. Anything else:
-        Refused with the vehicle's reason (its first warning after ``mark``) or the result's name.
+        No answer (TIMEOUT, NO_SYSTEM, CONNECTION_ERROR): NoVehicle, saying that the vehicle
+        ignores our commands if it is still heard. PARAMETER_ERROR without a reason from a
+        vehicle still heard (an Action parameter call that got no echo) is that too. Anything
+        else: Refused with the vehicle's reason (its first warning after ``mark``) or the result's name.
         """
         result = getattr(getattr(exc, "result", None), "name", None) or type(exc).__name__
         if result in _RESULT_NO_ANSWER:
+            if result == "TIMEOUT" and await self.heard():  # alive, yet deaf to us: signing is the usual cause
+                return self._ignored(what, "timeout")
             return NoVehicle(f"{what}: no answer from vehicle {self.system_id} ({result.lower()})")
+        unexplained = result in _RESULT_PARAMETER_FAILED and await self.texts.first_warning(mark, REASON_WAIT_S) is None
+        if unexplained and await self.heard():  # Action's parameter calls report a parameter without echo like this
+            return self._ignored(what, result.lower().replace("_", " "))
         return await self.refused(what, mark, result.lower().replace("_", " "))
+
+    def _ignored(self, what: str, result: str) -> NoVehicle:
+        return NoVehicle(f"{what}: vehicle {self.system_id} is heard but does not answer ({result}): the vehicle"
+                         f" ignores our commands: {self._ignored_hint()}")  # fmt: skip
+
+    async def heard(self, wait_s: float = HEARD_WAIT_S) -> bool:
+        """Whether the vehicle sends telemetry now: one of its ATTITUDE messages within ``wait_s`` wall seconds."""
+        return await first(self.messages(SimClock.MESSAGE), wait_s) is not None
+
+    def _ignored_hint(self) -> str:
+        if self.signed:
+            return "is the signing key right (--signing-key)?"
+        return "does it require signed commands (firmware-sim --signing-require)? Then pass --signing-key FILE with its key"
 
     async def refused(self, what: str, mark: int, fallback: str) -> Refused:
         """Refused naming ``what`` with the vehicle's reason after ``mark`` (else ``fallback``)."""

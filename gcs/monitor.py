@@ -127,7 +127,7 @@ def run(args: argparse.Namespace) -> int:
     endpoint = parse_connect(args.connect)
     output: _Output = _JsonOutput(sys.stdout, args) if args.json else _RichOutput(Console(), args)
     try:
-        with MavlinkFeed(endpoint) as mavlink, ZenohFeed(enabled=not args.no_zenoh) as zenoh, output:
+        with MavlinkFeed(endpoint) as mavlink, ZenohFeed(enabled=not args.no_zenoh, credentials=args.zenoh_auth) as zenoh, output:
             Monitor(args, mavlink, zenoh, output).loop()
     except KeyboardInterrupt:
         pass  # how one leaves a monitor
@@ -207,8 +207,9 @@ class ZenohFeed:
     vehicle back (its publishers block on a subscriber that does not read).
     """
 
-    def __init__(self, *, enabled: bool = True) -> None:
+    def __init__(self, *, enabled: bool = True, credentials: Any = None) -> None:
         self.enabled = enabled
+        self._credentials = credentials  # --zenoh-auth (uavm_sitl.zenoh_security.Credentials) or None
         self._lock = threading.Lock()  # guards everything below but the thread
         self._wake = threading.Event()
         self._want: tuple[int, str, object] | None = None
@@ -280,7 +281,7 @@ class ZenohFeed:
 
         self._set_status("connecting", endpoint, None)
         try:
-            session = open_session(endpoint, timeout_s=ZENOH_CONNECT_TIMEOUT_S)
+            session = open_session(endpoint, timeout_s=ZENOH_CONNECT_TIMEOUT_S, credentials=self._credentials)
         except UavmError as exc:
             self._set_status("unreachable", endpoint, _reason(str(exc), endpoint))
             return False

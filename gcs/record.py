@@ -126,6 +126,7 @@ class RecordOptions:
     pymavlink_url: str
     timeout_s: float
     zenoh: str | None = None
+    zenoh_credentials: Any = field(default=None, repr=False)  # --zenoh-auth (zenoh_security.Credentials)
     duration_s: float | None = None
     until_disarmed: bool = False
     until_exit_s: float | None = None
@@ -178,6 +179,7 @@ def options_from_args(args: argparse.Namespace, dialect: Any) -> RecordOptions:
         pymavlink_url=endpoint.pymavlink_url,
         timeout_s=args.timeout,
         zenoh=args.zenoh,
+        zenoh_credentials=getattr(args, "zenoh_auth", None),
         duration_s=args.duration,
         until_disarmed=args.until_disarmed,
         until_exit_s=args.until_exit,
@@ -254,8 +256,9 @@ class ZenohFeed:
     writer can tell a renewed subscription's samples from the old ones.
     """
 
-    def __init__(self, inbox: _Inbox) -> None:
+    def __init__(self, inbox: _Inbox, credentials: Any = None) -> None:
         self.inbox = inbox
+        self._credentials = credentials  # --zenoh-auth, or None
         self.generation = 0
         self._lock = threading.Lock()
         self._subscription: Any = None
@@ -296,7 +299,7 @@ class ZenohFeed:
                 self.inbox.put((_NOTE, f"zenoh: undecodable payload on {key}: {exc}", True))
 
             try:
-                subscription = subscribe(endpoint, sysid, on_sample, on_error=on_error)
+                subscription = subscribe(endpoint, sysid, on_sample, on_error=on_error, credentials=self._credentials)
             except UavmError as exc:
                 if generation not in warned:
                     warned.add(generation)
@@ -356,7 +359,7 @@ class Recorder:
         self.options, self.conn, self.writer, self.say = options, conn, writer, out
         self.inbox = _Inbox()
         self.reader = MavlinkReader(conn, self.inbox)
-        self.zenoh = ZenohFeed(self.inbox)
+        self.zenoh = ZenohFeed(self.inbox, options.zenoh_credentials)
         self.timeline = Timeline()
         self.clock = MavlinkClock()
         self.trackers: dict[str, SeqTracker] = {}

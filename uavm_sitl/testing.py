@@ -112,8 +112,13 @@ def vehicle_command(
     zenoh: bool = True,
     log_dir: Path | None = None,
     extra_args: Sequence[str] = (),
+    zenoh_auth: Path | None = None,
 ) -> list[str]:
-    """The ``firmware-sim`` command line for these settings (parameters validated here first)."""
+    """The ``firmware-sim`` command line for these settings (parameters validated here first).
+
+    ``zenoh_auth``: the vehicle's access file (``--zenoh-auth``, :mod:`uavm_sitl.zenoh_security`);
+    subscribers then need ``credentials=`` (:func:`uavm_sitl.zenoh_security.load_credentials`).
+    """
     values = dict(params or {})
     ParamSet(values)  # a bad name or value fails the test set-up with the registry's message
     cmd = [sys.executable, "-m", "firmware_sim.node", *layout.args(), "--api-port", str(api_port),
@@ -121,6 +126,8 @@ def vehicle_command(
     for name, value in values.items():
         cmd += ["--set", f"{name}={value}"]
     cmd += ["--zenoh-listen", "tcp/127.0.0.1:0"] if zenoh else ["--zenoh-mode", "off"]
+    if zenoh_auth is not None:
+        cmd += ["--zenoh-auth", str(zenoh_auth)]
     if log_dir is not None:
         cmd += ["--log", str(log_dir)]
     return [*cmd, *extra_args]
@@ -159,7 +166,8 @@ def _start_once(settings: dict[str, Any]) -> RunningVehicle:
         process.wait(timeout=STOP_TIMEOUT_S)
         stderr.close()
         raise
-    zenoh = line.rsplit("zenoh listen ", 1)[1].strip() if "zenoh listen " in line else ""
+    # the endpoint is the word after "zenoh listen" (an access-control note or "; signing ..." may follow)
+    zenoh = line.rsplit("zenoh listen ", 1)[1].split()[0].rstrip(";") if "zenoh listen " in line else ""
     return RunningVehicle(process, layout, api_port, zenoh, line, settings.get("log_dir"), stderr)
 
 
@@ -207,7 +215,7 @@ def _readiness_line(process: subprocess.Popen[str], stderr: IO[str]) -> str:
 def pytest_configure(config: Any) -> None:
     config.addinivalue_line(
         "markers",
-        "uavm_vehicle(env='none', speed='max', start='hover', params=None, zenoh=True, log_dir=None, extra_args=()): "
+        "uavm_vehicle(env='none', speed='max', start='hover', params=None, zenoh=True, log_dir=None, extra_args=(), zenoh_auth=None): "
         "settings of the uavm_vehicle fixture's firmware-sim",
     )
 

@@ -7,7 +7,11 @@ Keys, payloads and sample classes are those of :mod:`uavm_sitl.protocol.zenoh_sc
   listen`` endpoint from its readiness line, or a router), listens on nothing
   and does no multicast scouting. Raises :class:`~uavm_sitl.errors.UavmError`
   if the endpoint cannot be reached within ``timeout_s`` (wall time).
-- :func:`subscribe` (session or endpoint, sysid, callback) -> :class:`Subscription`:
+  ``credentials`` (:class:`~uavm_sitl.zenoh_security.Credentials`, from
+  :func:`~uavm_sitl.zenoh_security.load_credentials`): the user and password a
+  vehicle started with ``--zenoh-auth`` (or its router) asks for; without them,
+  or with wrong ones, zenoh refuses the connection and this raises.
+- :func:`subscribe` (session or endpoint, sysid, callback, credentials=None) -> :class:`Subscription`:
   ``callback(sample)`` for every decoded sample, in sequence order per key, on
   a zenoh thread. A payload that does not decode goes to ``on_error(key, exc)``
   (default: logged as an error), never to the callback.
@@ -41,6 +45,7 @@ from typing import Any, Self
 
 from uavm_sitl.errors import ProtocolError, UavmError
 from uavm_sitl.protocol.zenoh_schema import Kind, Sample, check_endpoint, decode, key_of
+from uavm_sitl.zenoh_security import Credentials, apply, subscriber_entries
 
 __all__ = ["ALL_KINDS", "Subscription", "TelemetryStream", "open_session", "subscribe"]
 
@@ -63,8 +68,14 @@ def _import_zenoh() -> Any:
     return zenoh
 
 
-def open_session(endpoint: str, *, mode: str = "peer", timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S) -> Any:
-    """A zenoh session connected to ``endpoint`` (e.g. ``tcp/127.0.0.1:40123``); UavmError if unreachable."""
+def open_session(
+    endpoint: str,
+    *,
+    mode: str = "peer",
+    timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S,
+    credentials: Credentials | None = None,
+) -> Any:
+    """A zenoh session connected to ``endpoint`` (e.g. ``tcp/127.0.0.1:40123``); UavmError if unreachable or refused."""
     check_endpoint(endpoint)
     if mode not in ("peer", "client"):
         raise UavmError(f"mode must be 'peer' or 'client', got {mode!r}")
@@ -76,10 +87,14 @@ def open_session(endpoint: str, *, mode: str = "peer", timeout_s: float = DEFAUL
     conf.insert_json5("connect/timeout_ms", str(max(1, round(timeout_s * 1000))))
     conf.insert_json5("listen/endpoints", "[]")
     conf.insert_json5("scouting/multicast/enabled", "false")
+    apply(conf, subscriber_entries(credentials))
     try:
         return zenoh.open(conf)
     except Exception as exc:  # noqa: BLE001 - zenoh.ZError, re-raised as a user error
-        raise UavmError(f"zenoh: cannot connect to {endpoint}: {exc}") from None
+        # zenoh says the same for a refused handshake as for nobody listening: name both causes
+        why = (f" (refused as user {credentials.user!r}? check the password, or the vehicle's --zenoh-auth subscribers)"
+               if credentials is not None else " (a vehicle with --zenoh-auth accepts only subscribers with credentials)")
+        raise UavmError(f"zenoh: cannot connect to {endpoint}: {exc}{why}") from None
 
 
 def _log_error(key: str, exc: ProtocolError) -> None:
@@ -98,12 +113,13 @@ class Subscription:
         kinds: Iterable[Kind] = ALL_KINDS,
         on_error: ErrorHandler | None = None,
         mode: str = "peer",
+        credentials: Credentials | None = None,
     ) -> None:
         kinds = tuple(Kind(k) for k in kinds)
         keys = [key_of(kind, sysid) for kind in kinds]  # validates sysid before anything opens
         self.sysid = sysid
         self._owns_session = isinstance(source, str)
-        self.session = open_session(source, mode=mode) if isinstance(source, str) else source
+        self.session = open_session(source, mode=mode, credentials=credentials) if isinstance(source, str) else source
         self._callback = callback
         self._on_error = on_error or _log_error
         self._lock = threading.Lock()
@@ -159,9 +175,10 @@ def subscribe(
     kinds: Iterable[Kind] = ALL_KINDS,
     on_error: ErrorHandler | None = None,
     mode: str = "peer",
+    credentials: Credentials | None = None,
 ) -> Subscription:
     """``callback(sample)`` for every sample of vehicle ``sysid``; ``source`` a zenoh Session or an endpoint."""
-    return Subscription(source, sysid, callback, kinds=kinds, on_error=on_error, mode=mode)
+    return Subscription(source, sysid, callback, kinds=kinds, on_error=on_error, mode=mode, credentials=credentials)
 
 
 class TelemetryStream:
@@ -175,11 +192,14 @@ class TelemetryStream:
         kinds: Iterable[Kind] = ALL_KINDS,
         maxsize: int = DEFAULT_QUEUE_SAMPLES,
         mode: str = "peer",
+        credentials: Credentials | None = None,
     ) -> None:
         self._queue: queue.Queue[Sample] = queue.Queue(maxsize)
         self.errors: list[str] = []  # "key: reason" of every undecodable payload
         self._closing = threading.Event()
-        self.subscription = Subscription(source, sysid, self._put, kinds=kinds, on_error=self._error, mode=mode)
+        self.subscription = Subscription(
+            source, sysid, self._put, kinds=kinds, on_error=self._error, mode=mode, credentials=credentials
+        )
 
     @property
     def session(self) -> Any:
