@@ -23,6 +23,7 @@ from typing import Literal
 import yaml
 
 from uavm_sitl.errors import ParameterError
+from uavm_sitl.yaml_faults import yaml_fault
 
 ParamType = Literal["float", "int"]
 
@@ -284,7 +285,7 @@ def parse_param_text(text: str, filename: str) -> dict[str, float | int]:
     try:
         root = yaml.compose(text, Loader=yaml.SafeLoader)
     except yaml.YAMLError as exc:
-        line, reason = _yaml_fault(exc, text)
+        line, reason = yaml_fault(exc, text)
         raise ParameterError(f"{filename}{line}: not valid YAML: {reason}") from None
     if root is None:
         raise ParameterError(f"{filename}: empty file: expected a mapping of NAME: value")
@@ -322,19 +323,6 @@ def _file_value(name: str, node: yaml.ScalarNode) -> object:
         # true/false, dates, null, binary: YAML types that are not numbers, however coerce() would read them
         raise ParameterError(f"{name}: {node.value!r} is not a number" if node.value else f"{name}: no value")
     return value
-
-
-def _yaml_fault(exc: yaml.YAMLError, text: str) -> tuple[str, str]:
-    """(":LINE" or "", one-line reason) of a PyYAML error."""
-    if isinstance(exc, yaml.MarkedYAMLError):
-        mark = exc.problem_mark or exc.context_mark
-        reason = exc.problem or exc.context or type(exc).__name__
-        return (f":{mark.line + 1}" if mark is not None else ""), reason
-    if isinstance(exc, yaml.reader.ReaderError):  # a control character: no mark, a position in the text
-        line = text.count("\n", 0, exc.position) + 1
-        code = ord(exc.character) if isinstance(exc.character, str) else int(exc.character)
-        return f":{line}", f"character {code:#06x} is not allowed in a YAML file"
-    return "", str(exc).splitlines()[0]
 
 
 def parse_assignments(items: list[str]) -> dict[str, str]:

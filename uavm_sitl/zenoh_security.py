@@ -73,6 +73,7 @@ import yaml
 
 from uavm_sitl.errors import UavmError
 from uavm_sitl.protocol.zenoh_schema import vehicle_keys
+from uavm_sitl.yaml_faults import yaml_fault
 
 __all__ = [
     "Credentials",
@@ -135,12 +136,9 @@ class _Where:
 def _compose(text: str, where: _Where) -> yaml.Node:
     try:
         node = yaml.compose(text, Loader=yaml.SafeLoader)
-    except yaml.MarkedYAMLError as exc:
-        mark = exc.problem_mark or exc.context_mark
-        line = f":{mark.line + 1}" if mark is not None else ""
-        raise UavmError(f"{where.source}{line}: not valid YAML ({exc.problem or exc.context})") from None
-    except yaml.YAMLError as exc:
-        raise UavmError(f"{where.source}: not valid YAML ({exc})") from None
+    except yaml.YAMLError as exc:  # one line, also for a NUL or another control character
+        line, reason = yaml_fault(exc, text)
+        raise UavmError(f"{where.source}{line}: not valid YAML ({reason})") from None
     if node is None:
         raise UavmError(f"{where.source}: the file is empty")
     return node

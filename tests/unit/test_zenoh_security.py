@@ -82,6 +82,7 @@ def test_vehicle_is_optional() -> None:
         ("subscribers:\n  - {user: g, password: p}\n  - {user: g, password: q}\n", "appears twice"),
         ("vehicle: {user: g, password: v}\nsubscribers: [{user: g, password: p}]\n", "also a subscriber"),
         ("subscribers: [{user: g, password: p}]\nsubscribers: [{user: h, password: p}]\n", "appears twice"),
+        ("subscribers:\n  - {user: g, password: p\x00q}\n", r"^--zenoh-auth a.yaml:2: .*character 0x0000"),
     ],
 )
 def test_bad_access_files(text: str, message: str) -> None:
