@@ -9,6 +9,9 @@ from __future__ import annotations
 
 from uavm_sitl.errors import UavmError
 
+#: Wall seconds without telemetry from the vehicle after which uavm-gcs calls its link lost.
+LINK_LOSS_S = 3.0
+
 
 class NoVehicle(UavmError):
     """No vehicle answered at the connection within the timeout, or its link was lost."""

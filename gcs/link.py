@@ -57,7 +57,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Generic, Self, TypeVar
 
 from gcs.endpoints import parse_connect
-from gcs.errors import NoVehicle, Refused, VehicleFailed
+from gcs.errors import LINK_LOSS_S, NoVehicle, Refused, VehicleFailed
 
 if TYPE_CHECKING:  # MAVSDK is imported when a link opens, so --help and file checks never load it
     from mavsdk.asyncio import Configuration, Mavsdk, System
@@ -73,8 +73,6 @@ GCS_SYSTEM_ID, GCS_COMPONENT_ID = 245, 190  # what MAVSDK's GROUND_STATION confi
 AUTOPILOT_COMPONENT_ID = 1
 #: Wall seconds to wait for the STATUSTEXT that says why a command was refused (it is sent before the ACK).
 REASON_WAIT_S = 0.5
-#: Wall seconds without telemetry after which the link counts as lost (MAVSDK and QGC say so after 2-3 s).
-LINK_LOSS_S = 3.0
 #: STATUSTEXT severities (MAVSDK StatusTextType values) that can carry a refusal's reason: WARNING and worse.
 WARNING_LEVEL = 3
 #: Wall seconds to wait for telemetry when a request got no answer: heard means the vehicle ignores us.

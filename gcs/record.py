@@ -28,6 +28,11 @@ span), ``--until-disarmed`` (the vehicle's HEARTBEAT goes from armed to disarmed
 ``--until-exit [S]`` (no MAVLink for S wall seconds, default 2, once the vehicle was
 seen). No vehicle heartbeat within ``--timeout``: exit 2 and nothing is left behind.
 
+A vehicle silent for 3 s of wall time (killed, unplugged) is reported once on stderr
+("lost the vehicle"), and both files are flushed at that moment; the recorder keeps
+recording, so a vehicle that comes back is recorded too ("heard again"), and the
+summary counts the losses (``link_losses``).
+
 The vehicle may restart while recording: its clock going back (or a Zenoh sequence
 number going back) starts a new run, the Zenoh subscription is renewed at once, and
 log time continues (see :mod:`gcs.recording`).
@@ -62,7 +67,7 @@ from types import FrameType
 from typing import Any, Self
 
 from gcs.endpoints import parse_connect, vehicle_zenoh_endpoint
-from gcs.errors import NoVehicle
+from gcs.errors import LINK_LOSS_S, NoVehicle
 from gcs.recording import (
     JOIN_SETTLE_SAMPLES,
     META_RUN,
@@ -350,6 +355,8 @@ class _VehicleState:
     last_mav_wall: float = 0.0  # monotonic s of the latest message from the vehicle
     mavlink_types: set[str] = field(default_factory=set)
     mavlink_count: int = 0
+    lost: bool = False  # silent for LINK_LOSS_S: reported once, until it is heard again
+    losses: int = 0
 
 
 class Recorder:
@@ -384,6 +391,17 @@ class Recorder:
             self.request_stop("the vehicle disarmed")
         if o.until_exit_s is not None and v.sysid is not None and now - v.last_mav_wall >= o.until_exit_s:
             self.request_stop(f"the vehicle has been silent for {o.until_exit_s:g} s")
+        self._check_link(now)
+
+    def _check_link(self, now: float) -> None:
+        """Report a vehicle silent for LINK_LOSS_S wall seconds (killed, unplugged) once; flush what was recorded."""
+        v = self.vehicle
+        if v.sysid is None or v.lost or now - v.last_mav_wall < LINK_LOSS_S:
+            return
+        v.lost, v.losses = True, v.losses + 1
+        self.writer.flush()  # everything up to the loss is on disk now, whatever happens next
+        print(f"uavm-gcs record: lost the vehicle: no MAVLink for {LINK_LOSS_S:g} s of wall time;"
+              " the recording so far is flushed, still recording", file=sys.stderr, flush=True)  # fmt: skip
 
     def _zenoh_caught_up(self) -> bool:
         """Every key of the current run has samples up to the stop time (or there is no Zenoh part)."""
@@ -453,6 +471,9 @@ class Recorder:
             self._heartbeat(msg, src)
         if src == v.sysid or v.sysid is None:  # before the first heartbeat: whoever sends telemetry
             v.last_mav_wall = time.monotonic()
+            if v.lost:
+                v.lost = False
+                self.say(f"vehicle {v.sysid} heard again")
             stamp = getattr(msg, "time_boot_ms", None)
             if isinstance(stamp, int) and self.clock.update(stamp):
                 self._restarted()
@@ -545,6 +566,7 @@ class Recorder:
             "sim_time_s": self.clock.recorded_ms / 1000.0,
             "runs": self.timeline.runs if v.sysid is not None else 0,
             "mavlink_messages": v.mavlink_count,
+            "link_losses": v.losses,
             "mavlink_types": len(v.mavlink_types),
             "zenoh": zenoh,
             "zenoh_dropped": sum(t.dropped for t in self.trackers.values()),

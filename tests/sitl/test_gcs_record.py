@@ -271,6 +271,51 @@ def test_kill9_leaves_files_readable_to_the_last_second(recorders: list[Recorder
         assert kill_ms - 1000.0 <= ms <= after_ms, f"{what}: last at {ms} ms, killed at {kill_ms} ms"
 
 
+def _wait_stderr(rec: Recorder, text: str, timeout: float = WALL_SAFETY_S) -> None:
+    deadline = time.monotonic() + timeout
+    while text not in rec.err():
+        assert time.monotonic() < deadline and rec.proc.poll() is None, f"recorder never said {text!r}: {rec.err()}"
+        time.sleep(0.05)  # polling a file the recorder writes; the deadline is the safety net
+
+
+def test_a_killed_vehicle_is_reported_lost_and_the_recording_flushed(recorders: list[Recorder], tmp_path: Path) -> None:
+    """kill -9 of the vehicle: the recorder says so within 3 s and flushes, so even its own kill -9 then loses nothing.
+
+    ``--flush 600``: the recorder would not flush on its own during this test, so what
+    the files hold after the recorder's kill -9 was written by the flush at the loss.
+    """
+    sim = start_sim(speed="1")
+    try:
+        mcap_path, tlog_path = tmp_path / "lost.mcap", tmp_path / "lost.tlog"
+        rec = Recorder(["--connect", sim.vehicle.api_url, "--zenoh", sim.vehicle.zenoh_endpoint], mcap_path, "--flush", "600")
+        recorders.append(rec)
+        rec.wait_line("zenoh: receiving")
+        sim.collect(1.5, keep=lambda m: False)
+        sim.vehicle.process.kill()
+        killed = time.monotonic()
+        sim.vehicle.process.wait(timeout=10)
+        last_ms = _now_ms(sim)  # the last telemetry the vehicle sent
+        _wait_stderr(rec, "lost the vehicle")
+        reported = time.monotonic() - killed
+        assert rec.proc.poll() is None  # still recording, for a vehicle that comes back
+        rec.proc.kill()
+        assert rec.wait() == -signal.SIGKILL
+    finally:
+        stop_sim(sim)
+    assert reported < 3.0 + 1.0, f"reported {reported:.1f} s after the kill"  # 3 s of silence, plus polling
+    assert "lost the vehicle: no MAVLink for 3 s of wall time" in rec.err()
+    recording = read_recording(mcap_path)
+    for seqs in _zenoh_steps(recording, sim.sysid).values():
+        _assert_contiguous(seqs)
+    last = {
+        "zenoh passivity": recording.topic(f"uavm/{sim.sysid}/passivity")[-1].data["t"] * 1000.0,
+        "MCAP ATTITUDE": recording.topic("/mavlink/ATTITUDE")[-1].data["time_boot_ms"],
+        "tlog ATTITUDE": max(m.time_boot_ms for m in _tlog_messages(tlog_path) if m.get_type() == "ATTITUDE"),
+    }
+    for what, ms in last.items():
+        assert last_ms - 1000.0 <= ms <= last_ms, f"{what}: last at {ms} ms, the vehicle's last at {last_ms} ms"
+
+
 def test_duration_stops_in_simulation_time(hovering: tuple[Sim, list[str]], recorders: list[Recorder], tmp_path: Path) -> None:
     sim, link = hovering
     rec = Recorder(link, tmp_path / "d.mcap", "--duration", "3", "--json")  # from its first MAVLink message
