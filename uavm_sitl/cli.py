@@ -6,6 +6,7 @@
     uavm-sitl bench [--json] [--steps N] [--vehicle [--vehicle-seconds S] [--vehicle-runs N]]
     uavm-sitl demo [--speed X|max]
     uavm-sitl soak [--sim-s S] [--seed N] [--env ENV] [--out DIR] [--window-s S] [--json FILE]
+    uavm-sitl router [--listen EP] [--zenoh-auth FILE [--sysid N ...]] [--write-config DIR]
 
 User errors (unknown scenario or parameter, invalid value, unwritable output)
 print one line and exit with code 2; no stack trace.
@@ -62,6 +63,15 @@ def _build_parser() -> argparse.ArgumentParser:
     p_soak.add_argument("--window-s", type=float, default=60.0, help="rate-check window in simulated s (default 60)")
     p_soak.add_argument("--json", type=Path, default=None, metavar="FILE", help="also write the report as JSON")
     # --- end soak ---
+    p_router = sub.add_parser("router", help="a Zenoh router for vehicles on several machines, optionally locked down")
+    p_router.add_argument("--listen", default=None, metavar="ENDPOINT",
+                          help="where vehicles and subscribers connect (default tcp/0.0.0.0:7447)")  # fmt: skip
+    p_router.add_argument("--zenoh-auth", type=Path, default=None, metavar="FILE",
+                          help="the vehicle's access file (with its vehicle: credentials): users and an ACL")  # fmt: skip
+    p_router.add_argument("--sysid", type=int, action="append", default=[], metavar="N",
+                          help="guard vehicle N's keys (repeatable; default every system id)")  # fmt: skip
+    p_router.add_argument("--write-config", type=Path, default=None, metavar="DIR",
+                          help="write router.json5 and its dictionary for zenohd into DIR instead of running")  # fmt: skip
     return parser
 
 
@@ -257,8 +267,27 @@ def _cmd_soak(args: argparse.Namespace) -> int:
 # --- end soak ---
 
 
+def _cmd_router(args: argparse.Namespace) -> int:
+    from uavm_sitl import router
+    from uavm_sitl.zenoh_security import load_access
+
+    listen = args.listen or router.DEFAULT_LISTEN
+    access = None if args.zenoh_auth is None else load_access(args.zenoh_auth)
+    if args.sysid and access is None:
+        raise UavmError("--sysid chooses whose keys --zenoh-auth guards; give --zenoh-auth too")
+    sysids = router.check_sysids(args.sysid)
+    if args.write_config is not None:
+        if access is None:
+            raise UavmError("--write-config writes the access-controlled configuration: give --zenoh-auth")
+        config, dictionary = router.write_config(args.write_config, listen, access, sysids)
+        print(f"wrote {config} and {dictionary} (mode 0600): zenohd -c {config}")
+        return 0
+    router.run_router(listen, access, sysids, ready=lambda line: print(line, flush=True))
+    return 0
+
+
 _COMMANDS = {"model": _cmd_model, "params": _cmd_params, "scenario": _cmd_scenario, "bench": _cmd_bench,
-             "demo": _cmd_demo, "soak": _cmd_soak}  # fmt: skip
+             "demo": _cmd_demo, "soak": _cmd_soak, "router": _cmd_router}  # fmt: skip
 
 if __name__ == "__main__":
     sys.exit(main())
