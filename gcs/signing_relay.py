@@ -42,9 +42,8 @@ Inbound (vehicle -> client): frames signed with the key and newer than the last 
 stream (:class:`firmware_sim.mavlink.signing.SignatureCheck`) pass *unchanged* (MAVSDK 4 and
 pymavlink accept signed frames; ``record`` writes them to the tlog as received); unsigned,
 wrongly signed and replayed frames are dropped. The first timestamp of a stream is taken as
-it comes: the vehicle's links count their timestamp up by one per frame from the start
-(pymavlink's signing), so it falls behind the wall clock while the vehicle runs and a
-freshness window would reject a vehicle that has run for long.
+it comes (no freshness window): a vehicle whose clock is off still gets through, and only
+a key holder can sign.
 
 The key is never printed, logged or sent; it lives in this process's memory only.
 """
@@ -254,7 +253,7 @@ class Inbound:
     """Vehicle -> client: only frames signed with the key and fresh in their stream pass, unchanged."""
 
     def __init__(self, key: bytes, counters: Counters) -> None:
-        # newest=0: a stream's first timestamp is taken as it comes (the vehicle's lags the wall clock)
+        # newest=0: a stream's first timestamp is taken as it comes (no freshness window on this side)
         self._check = SignatureCheck(key, newest=0)
         self.counters = counters
 
