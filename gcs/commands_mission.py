@@ -105,8 +105,7 @@ async def run_download(args: argparse.Namespace) -> int:
         system_id, url = link.system_id, link.url
     if not items:
         raise Refused(f"vehicle {system_id} has no mission")
-    fields = [mf.ItemFields(i.seq, i.frame, i.command, i.current, i.autocontinue, i.param1, i.param2, i.param3, i.param4,
-                            i.x, i.y, i.z, i.mission_type) for i in items]  # fmt: skip
+    fields = [mf.ItemFields.from_message(i) for i in items]  # MAVSDK's mission_raw MissionItem has the same 13 fields
     try:
         plan = mf.from_mission_items(fields, home, frame=args.frame)
     except mf.MissionValueError as exc:

@@ -24,7 +24,9 @@ Interface
   ``from_mission_items(to_mission_items(plan)) == plan`` for values within the wire's
   precision (x/y 0.1 mm, other fields float32: about 7 significant digits).
 - :func:`dump_mission` ``(plan) -> str``: YAML that :func:`parse_mission` reads back to ``plan``.
-- :class:`ItemFields`, :class:`MavCmd`, :class:`MavFrame`, :func:`settable_in_flight`.
+- :class:`ItemFields` (the MISSION_ITEM_INT fields both sides share, from
+  :mod:`uavm_sitl.protocol.mission_items`: ``==`` compares values, its ``same_on_the_wire``
+  the float32 wire encoding), :class:`MavCmd`, :class:`MavFrame`, :func:`settable_in_flight`.
 
 Frames (DESIGN.md): the simulator is ENU/FLU inside, MAVLink NED/FRD. UAV positions go
 out in MAV_FRAME_LOCAL_NED (origin home, x north / y east in m * 1e4, z down in m), as
@@ -55,6 +57,7 @@ from uavm_sitl.params import PARAMETERS, settable_in_flight
 from uavm_sitl.protocol.mission_items import (
     GLOBAL_XY_SCALE,
     LOCAL_XY_SCALE,
+    ItemFields,
     MavCmd,
     MavFrame,
 )
@@ -521,63 +524,6 @@ def _f32_within(value: float, bound: float) -> float:
         bits = struct.unpack("<I", _F32.pack(f))[0] - 1  # the magnitude's bit pattern is monotonic
         f = float(_F32.unpack(struct.pack("<I", bits))[0])
     return f
-
-
-@dataclass(frozen=True, eq=False)
-class ItemFields:
-    """The fields of one MISSION_ITEM_INT (common.xml), in the message's order (without target ids).
-
-    Equality compares the wire encoding (float32 bit patterns), so NaN fields compare equal.
-    """
-
-    seq: int
-    frame: int
-    command: int
-    current: int = 0
-    autocontinue: int = 1
-    param1: float = 0.0
-    param2: float = 0.0
-    param3: float = 0.0
-    param4: float = 0.0
-    x: int = 0
-    y: int = 0
-    z: float = 0.0
-    mission_type: int = 0
-
-    FIELDS: ClassVar[tuple[str, ...]] = (
-        "seq", "frame", "command", "current", "autocontinue",
-        "param1", "param2", "param3", "param4", "x", "y", "z", "mission_type",
-    )  # fmt: skip
-
-    def __post_init__(self) -> None:
-        for name in self.FIELDS:  # plain int / float, whatever came in (IntEnum, numpy, pymavlink)
-            value = getattr(self, name)
-            _set(self, name, float(value) if name in ("param1", "param2", "param3", "param4", "z") else int(value))
-
-    @property
-    def raw(self) -> tuple[int, int, int, int, int, float, float, float, float, int, int, float, int]:
-        """The field values in order, as ``mission_item_int_send(target_system, target_component, *raw)`` takes them."""
-        return (
-            self.seq, self.frame, self.command, self.current, self.autocontinue,
-            self.param1, self.param2, self.param3, self.param4, self.x, self.y, self.z, self.mission_type,
-        )  # fmt: skip
-
-    @classmethod
-    def from_message(cls, message: object) -> ItemFields:
-        """The fields of a decoded MISSION_ITEM_INT (any object with these attributes, e.g. pymavlink's)."""
-        return cls(**{name: getattr(message, name) for name in cls.FIELDS})
-
-    def _key(self) -> bytes | tuple[object, ...]:
-        try:
-            return struct.pack("<HBHBBffffiifB", *self.raw)
-        except (struct.error, OverflowError):  # not encodable: compare the values
-            return self.raw
-
-    def __eq__(self, other: object) -> bool:
-        return isinstance(other, ItemFields) and self._key() == other._key()
-
-    def __hash__(self) -> int:
-        return hash(self._key())
 
 
 class HomeLike(Protocol):

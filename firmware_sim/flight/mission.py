@@ -5,11 +5,13 @@ autopilot passes in :class:`NavState` (``now_us``).
 
 Interface
 ---------
-- :class:`MissionItem` -- one MISSION_ITEM_INT exactly as uploaded (``seq`` ..
-  ``mission_type``, x/y in their integer encoding), plus what the executor needs,
-  converted to the simulator's frames by :func:`parse_item`: a target in {g} (ENU,
-  m, relative to home), an ENU yaw (rad; NaN keeps the yaw the vehicle has when the
-  item starts), hold time, acceptance radius, speed, end-effector pose.
+- :class:`MissionItem` -- one MISSION_ITEM_INT exactly as uploaded (the shared
+  :class:`~uavm_sitl.protocol.mission_items.ItemFields`: ``seq`` .. ``mission_type``, x/y in
+  their integer encoding; ``==`` compares values, ``same_on_the_wire`` the float32
+  encoding), plus what the executor needs, converted to the simulator's frames by
+  :func:`parse_item`: a target in {g} (ENU, m, relative to home), an ENU yaw (rad; NaN
+  keeps the yaw the vehicle has when the item starts), hold time, acceptance radius,
+  speed, end-effector pose.
 - :func:`validate_mission` ``(items, home) -> Mission``, raising :class:`MissionRejected`
   (``result`` a MAV_MISSION_RESULT, ``seq``, ``reason``); :func:`parse_item` checks one item.
 - :class:`Mission` (``items``, ``count``, ``start_seq``), :data:`EMPTY_MISSION`.
@@ -77,7 +79,14 @@ from firmware_sim.mavlink.home import Home
 from uavm_sitl.errors import ProtocolError
 from uavm_sitl.params import PARAMETERS
 from uavm_sitl.protocol import frames
-from uavm_sitl.protocol.mission_items import GLOBAL_XY_SCALE, LOCAL_XY_SCALE, MavCmd, MavFrame
+from uavm_sitl.protocol.mission_items import (
+    GLOBAL_XY_SCALE,
+    LOCAL_XY_SCALE,
+    MISSION_TYPE_MISSION,
+    ItemFields,
+    MavCmd,
+    MavFrame,
+)
 
 if TYPE_CHECKING:
     from firmware_sim.flight.setpoint import Target
@@ -104,7 +113,6 @@ class MavMissionResult(IntEnum):
     OPERATION_CANCELLED = 15
 
 
-MISSION_TYPE_MISSION = 0
 #: Items a mission may hold (MAV_MISSION_NO_SPACE beyond).
 MAX_ITEMS = 1000
 INT32_MAX = 2**31 - 1
@@ -142,28 +150,16 @@ class MissionRejected(ProtocolError):
 
 # --- items -------------------------------------------------------------------------------
 @dataclass(frozen=True)
-class MissionItem:
-    """A mission item: the MISSION_ITEM_INT fields as uploaded, then the derived fields.
+class MissionItem(ItemFields):
+    """A mission item: the MISSION_ITEM_INT fields as uploaded (:class:`ItemFields`), then the derived fields.
 
     Construct with the raw fields; :func:`parse_item` / :func:`validate_mission` fill the
     derived ones (whatever is passed for them is recomputed). x/y use MISSION_ITEM_INT's
     integer encoding: degE7 in global frames, m * 1e4 in LOCAL_NED and for the
-    end-effector item, the plain integer otherwise (:func:`xy_scale`).
+    end-effector item, the plain integer otherwise (:func:`xy_scale`). ``==`` compares
+    the raw fields' values, never the derived ones.
     """
 
-    seq: int
-    frame: int
-    command: int
-    current: int = 0
-    autocontinue: int = 1
-    param1: float = 0.0
-    param2: float = 0.0
-    param3: float = 0.0
-    param4: float = 0.0
-    x: int = 0
-    y: int = 0
-    z: float = 0.0
-    mission_type: int = MISSION_TYPE_MISSION
     # --- derived (by parse_item) ---
     east: float = field(default=math.nan, compare=False)  #: target in {g}, m rel. home (NaN: unused / here)
     north: float = field(default=math.nan, compare=False)
@@ -174,14 +170,6 @@ class MissionItem:
     acceptance_radius: float = field(default=0.0, compare=False)  #: m; 0 uses the executor's default
     speed: float = field(default=math.nan, compare=False)  #: DO_CHANGE_SPEED: m/s, -1 default, NaN no change
     x_e: tuple[float, ...] = field(default=(), compare=False)  #: end-effector x_e^des in {f} (FLU, m, rad)
-
-    @property
-    def raw(self) -> tuple[int, int, int, int, int, float, float, float, float, int, int, float, int]:
-        """(seq, frame, command, current, autocontinue, param1..4, x, y, z, mission_type)."""
-        return (
-            self.seq, self.frame, self.command, self.current, self.autocontinue,
-            self.param1, self.param2, self.param3, self.param4, self.x, self.y, self.z, self.mission_type,
-        )  # fmt: skip
 
 
 def xy_scale(frame: int, command: int) -> float:

@@ -10,7 +10,6 @@ MISSION_ITEM_REACHED sent).
 from __future__ import annotations
 
 import math
-import struct
 from collections.abc import Iterator
 from typing import Any
 
@@ -19,6 +18,7 @@ import pytest
 from firmware_sim.flight.mission import MavCmd, MavFrame, MissionItem
 from firmware_sim.mavlink.home import Home
 from uavm_sitl.protocol.dialect import load_dialect
+from uavm_sitl.protocol.mission_items import ItemFields
 
 from .conftest import Sim, start_sim, stop_sim
 from .mavsdk_support import (
@@ -162,11 +162,9 @@ def drone() -> Iterator[Drone]:
         yield d
 
 
-def _raw_bits(item: Any) -> tuple[Any, ...]:
-    """A mission_raw MissionItem's fields, floats as float32 bits (NaN compares equal)."""
-    fields = (item.seq, item.frame, item.command, item.current, item.autocontinue, item.param1, item.param2,
-              item.param3, item.param4, item.x, item.y, item.z, item.mission_type)  # fmt: skip
-    return tuple(struct.pack("<f", v) if isinstance(v, float) else v for v in fields)
+def _raw_bits(item: Any) -> object:
+    """A mission_raw MissionItem's fields as MISSION_ITEM_INT carries them (float32 bits: NaN compares equal)."""
+    return ItemFields.from_message(item).wire_key()
 
 
 @mavsdk_test

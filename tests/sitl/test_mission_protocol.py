@@ -10,7 +10,6 @@ simulation time and no test sleeps.
 from __future__ import annotations
 
 import math
-import struct
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
@@ -41,6 +40,7 @@ from firmware_sim.mavlink.mission_service import (
 )
 from uavm_sitl.errors import ProtocolError
 from uavm_sitl.protocol.dialect import load_dialect
+from uavm_sitl.protocol.mission_items import ItemFields
 
 d = load_dialect()
 HOME = Home()
@@ -69,15 +69,14 @@ def research_mission() -> list[MissionItem]:
     ]
 
 
-def bits(item: MissionItem) -> tuple[Any, ...]:
-    """The raw fields with floats as float32 bit patterns (NaN == NaN, -0.0 != 0.0)."""
-    return tuple(struct.pack("<f", v) if isinstance(v, float) else v for v in item.raw)
+def bits(item: ItemFields) -> object:
+    """The raw fields as MISSION_ITEM_INT carries them (float32 bit patterns: NaN == NaN, -0.0 != 0.0)."""
+    return item.wire_key()
 
 
-def wire_bits(msg: Any) -> tuple[Any, ...]:
-    fields = (msg.seq, msg.frame, msg.command, msg.current, msg.autocontinue, msg.param1, msg.param2, msg.param3,
-              msg.param4, msg.x, msg.y, msg.z, msg.mission_type)  # fmt: skip
-    return tuple(struct.pack("<f", v) if isinstance(v, float) else v for v in fields)
+def wire_bits(msg: Any) -> object:
+    """:func:`bits` of a received MISSION_ITEM_INT."""
+    return bits(ItemFields.from_message(msg))
 
 
 @dataclass

@@ -33,6 +33,7 @@ from firmware_sim.flight.mission import (
 from firmware_sim.mavlink.home import Home
 from uavm_sitl.errors import ProtocolError
 from uavm_sitl.protocol.dialect import load_dialect
+from uavm_sitl.protocol.mission_items import ItemFields, same_on_the_wire
 
 HOME = Home()
 R = MavMissionResult
@@ -92,6 +93,16 @@ def test_amsl_and_local_frames() -> None:
     assert amsl.up == pytest.approx(3.0)
     local = parse_item(MissionItem(0, MavFrame.LOCAL_NED, MavCmd.NAV_WAYPOINT, x=25_000, y=-10_000, z=-6.0), HOME)
     assert (local.east, local.north, local.up) == (-1.0, 2.5, 6.0)  # NED (2.5 N, -1 E, 6 up)
+
+
+def test_an_item_is_the_shared_fields_plus_what_the_vehicle_derives() -> None:
+    uploaded = ItemFields(0, MavFrame.LOCAL_NED, MavCmd.NAV_WAYPOINT, 0, 1, 1.0, 0.0, 0.0, NAN, 25_000, -10_000, -6.0)
+    item = parse_item(MissionItem.from_message(uploaded), HOME)
+    assert isinstance(item, ItemFields) and same_on_the_wire(item, uploaded)  # stored (and sent back) as uploaded
+    assert (item.east, item.north, item.up, item.hold_s) == (-1.0, 2.5, 6.0, 1.0)
+    plain = MissionItem(0, MavFrame.LOCAL_NED, MavCmd.NAV_WAYPOINT, x=25_000, y=-10_000, z=-6.0)
+    assert parse_item(plain, HOME) == plain  # == compares the uploaded fields, never the derived ones
+    assert parse_item(plain, HOME) != replace(plain, z=-6.5) and type(plain.frame) is int
 
 
 def test_nan_optional_params_are_unset_and_yaw_nan_keeps() -> None:

@@ -46,6 +46,7 @@ from gcs.mission_file import (
 )
 from uavm_sitl.errors import UavmError
 from uavm_sitl.params import PARAMETERS
+from uavm_sitl.protocol import mission_items as shared_items
 from uavm_sitl.scenarios import get_scenario
 
 REPO = Path(__file__).resolve().parents[2]
@@ -57,6 +58,11 @@ INT32_MAX = 2**31 - 1
 def vehicle_accepts(items: list[ItemFields], home: Home = HOME) -> vehicle_mission.Mission:
     """The vehicle's validated mission of ``items`` (MissionRejected if it refuses one)."""
     return vehicle_mission.validate_mission([vehicle_mission.MissionItem(*i.raw) for i in items], home)
+
+
+def wire(items: list[ItemFields]) -> list[object]:
+    """What MISSION_ITEM_INT carries of ``items`` (float32 bits: NaN equals NaN), to compare lists on the wire."""
+    return [i.wire_key() for i in items]
 
 
 def error_of(text: str, name: str = "m.yaml") -> MissionFileError:
@@ -150,7 +156,7 @@ def test_a_waypoint_3_m_east_in_enu_is_local_ned_y_30000() -> None:
 def test_the_same_waypoint_written_in_ned_gives_the_same_item() -> None:
     enu = parse_mission(mission("waypoint: {x: 3, y: 1, z: 2.5, yaw_deg: 30}"))
     ned = parse_mission(mission("waypoint: {x: 1, y: 3, z: -2.5, yaw_deg: 60}", head="frame: ned\n"))
-    assert to_mission_items(enu) == to_mission_items(ned)
+    assert wire(to_mission_items(enu)) == wire(to_mission_items(ned))
     (item,) = to_mission_items(ned)
     assert (item.x, item.y, item.z, item.param4) == (10000, 30000, -2.5, 60.0)
     (derived,) = vehicle_accepts([item]).items
@@ -243,13 +249,9 @@ def test_autocontinue_false_stops_the_mission_there() -> None:
     assert "autocontinue: false" in dump_mission(plan)
 
 
-def test_item_fields_equality_is_the_wire_encoding() -> None:
-    a = ItemFields(0, 1, 16, param4=math.nan)
-    assert a == ItemFields(0, 1, 16, param4=math.nan) and hash(a) == hash(ItemFields(0, 1, 16, param4=math.nan))
-    assert a != ItemFields(0, 1, 16, param4=0.0)
-    msg = type("Msg", (), dict(zip(ItemFields.FIELDS, a.raw, strict=True)))()
-    assert ItemFields.from_message(msg) == a
-    assert type(ItemFields(0, MavFrame.MISSION, MavCmd.NAV_LAND).frame) is int
+def test_the_items_are_the_shared_mission_item_fields() -> None:
+    assert ItemFields is shared_items.ItemFields  # one declaration for the vehicle and the ground client
+    assert all(type(i) is ItemFields for i in to_mission_items(parse_mission(mission("takeoff: {alt: 2}", "rtl: {}"))))
 
 
 # --- download ------------------------------------------------------------------------------------
@@ -350,7 +352,7 @@ def test_round_trip_through_mission_items_and_the_vehicle_accepts_them(plan: Mis
     items = to_mission_items(plan)
     back = from_mission_items(items, frame=plan.frame, name=plan.name, description=plan.description)
     assert back == dataclasses.replace(plan, params=(), requires=())
-    assert to_mission_items(back) == items
+    assert wire(to_mission_items(back)) == wire(items)
     assert parse_mission(dump_mission(back)) == back  # load -> items -> plan -> dump -> load
     derived = vehicle_accepts(items).items
     hold_z = plan.resolved_z()
