@@ -23,7 +23,7 @@ from uavm_sitl.protocol.px4_modes import Px4Mode
 from .conftest import Sim, start_sim, stop_sim
 
 M = mavutil.mavlink
-POSITION_ONLY = 0b0000_1101_1111_1000  # 3576: velocity, acceleration and yaw rate ignored; position and yaw used
+POSITION_ONLY = 0b0000_1101_1111_1000  # 3576: velocity, acceleration, yaw and yaw rate ignored: position only
 
 
 def _mode(sim: Sim) -> Any:
