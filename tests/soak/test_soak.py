@@ -9,6 +9,9 @@ from __future__ import annotations
 
 import json
 import random
+import signal
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -293,6 +296,41 @@ def test_a_short_soak_passes_every_check(tmp_path: Path) -> None:
     assert data["recorder"]["zenoh_dropped"] == 0
     assert (tmp_path / "soak" / "flight.tlog").stat().st_size > 0
     assert _processes_mentioning(str(tmp_path / "soak")) == []  # the recorder and every mission loop are gone
+
+
+def _descendants(pid: int) -> set[int]:
+    """Every live descendant of ``pid`` (Linux /proc)."""
+    parents: dict[int, int] = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            continue
+        parents[int(stat.parent.name)] = int(fields[1])
+    found, frontier = set(), {pid}
+    while frontier:
+        frontier = {child for child, parent in parents.items() if parent in frontier} - found
+        found |= frontier
+    return found
+
+
+def test_sigterm_stops_the_soak_and_every_process_it_started(tmp_path: Path) -> None:
+    proc = subprocess.Popen([sys.executable, "-m", "uavm_sitl.cli", "soak", "--sim-s", "60", "--window-s", "20", "--out", str(tmp_path / "s")],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        assert proc.stderr is not None
+        for line in proc.stderr:  # the first progress line: vehicle, recorder and a mission loop are running
+            if "s simulated" in line:
+                break
+        started = _descendants(proc.pid)
+        assert started, "the soak started no process"
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=60) == 130
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert [pid for pid in started if Path(f"/proc/{pid}").exists()] == []  # none left, none orphaned
 
 
 def _processes_mentioning(text: str) -> list[str]:

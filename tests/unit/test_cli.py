@@ -67,7 +67,8 @@ def test_bench_reports_step_floor_ratio_and_rtf() -> None:
     assert result["step_us"] > result["floor_us"] > 0
 
 
-def test_ctrl_c_keeps_what_was_recorded(tmp_path: Path) -> None:
+@pytest.mark.parametrize("signum", ["SIGINT", "SIGTERM"])
+def test_ctrl_c_keeps_what_was_recorded(tmp_path: Path, signum: str) -> None:
     import signal
 
     out_dir = tmp_path / "i"
@@ -78,7 +79,7 @@ def test_ctrl_c_keeps_what_was_recorded(tmp_path: Path) -> None:
     assert proc.stderr is not None
     started = proc.stderr.readline()  # printed once the first step is recorded
     assert "running springs" in started
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(getattr(signal, signum))
     _, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 130, stderr
     metrics = json.loads((out_dir / "metrics.json").read_text())
