@@ -44,7 +44,11 @@ class Battery:
 
     @property
     def voltage_v(self) -> float:
-        return self._params["BAT1_N_CELLS"] * (CELL_EMPTY_V + (CELL_FULL_V - CELL_EMPTY_V) * self.remaining)
+        return self._voltage_at(self.remaining)
+
+    def _voltage_at(self, remaining: float) -> float:
+        """Open-circuit voltage (V) at the ``remaining`` charge (fraction)."""
+        return self._params["BAT1_N_CELLS"] * (CELL_EMPTY_V + (CELL_FULL_V - CELL_EMPTY_V) * remaining)
 
     def power_w(self, motors_on: bool, f_th: float) -> float:
         p = self._params
@@ -56,12 +60,13 @@ class Battery:
     def update(self, motors_on: bool, f_th: float, dt: float) -> None:
         """Drain the charge by one control step of ``dt`` s at thrust ``f_th`` (N)."""
         power = self.power_w(motors_on, f_th)
-        self.current_a = power / self.voltage_v
+        remaining = self.remaining  # once: the charge changes only below
+        self.current_a = power / self._voltage_at(remaining)
         self.energy_j += power * dt
-        if self.remaining > self._params["SIM_BAT_MIN_PCT"] / 100.0:
+        if remaining > self._params["SIM_BAT_MIN_PCT"] / 100.0:
             self.consumed_mah += self.current_a * dt / 3.6  # A*s -> mAh
 
     def state(self) -> BatteryState:
         remaining = self.remaining
         hours = remaining * self._params["BAT1_CAPACITY"] / 1000.0 / self.current_a if self.current_a > 0 else 0.0
-        return BatteryState(self.voltage_v, self.current_a, self.consumed_mah, self.energy_j, remaining, hours * 3600.0)
+        return BatteryState(self._voltage_at(remaining), self.current_a, self.consumed_mah, self.energy_j, remaining, hours * 3600.0)

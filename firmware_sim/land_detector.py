@@ -97,6 +97,10 @@ class _Hysteresis:
             self.state = t - self.since >= self.delay - 1e-9
         return self.state
 
+    def reset(self) -> None:
+        """As :meth:`update` with a false input."""
+        self.since, self.state = None, False
+
     def force(self, value: bool, t: float) -> None:
         self.since, self.state = (t - self.delay if value else None), value
 
@@ -161,11 +165,23 @@ class LandDetector:
         """
         vx, vy, vz = (float(c) for c in velocity)
         wx, wy, _ = (float(c) for c in body_rates)
-        thrust, hover_thrust, t = float(thrust), float(hover_thrust), float(t)
-        if not all(map(math.isfinite, (t, vx, vy, vz, wx, wy, thrust, hover_thrust))) or hover_thrust <= 0.0:
-            raise ValueError("land detector inputs must be finite, with a positive hover thrust")
-        if self._t is not None and t < self._t:
-            raise ValueError(f"land detector time went backwards: {t} s after {self._t} s")
+        return self._advance(float(t), armed, gear_contact, vx, vy, vz, wx, wy, float(thrust), float(hover_thrust))
+
+    def _advance(
+        self,
+        t: float,
+        armed: bool,
+        gear_contact: bool,
+        vx: float,
+        vy: float,
+        vz: float,
+        wx: float,
+        wy: float,
+        thrust: float,
+        hover_thrust: float,
+    ) -> LandState:
+        """:meth:`update` on floats: validate, step the state machine, note the transitions."""
+        self._check(t, (t, vx, vy, vz, wx, wy, thrust, hover_thrust), hover_thrust)
         self._t = t
         before = self.state
         self.state = self._next_state(t, armed, gear_contact, vx, vy, vz, wx, wy, thrust, hover_thrust)
@@ -176,6 +192,13 @@ class LandDetector:
         if self.just_took_off:
             self.took_off_at = t
         return self.state
+
+    def _check(self, t: float, values: tuple[float, ...], hover_thrust: float) -> None:
+        """ValueError (before anything changes) for a non-finite input or a time going backwards."""
+        if not all(map(math.isfinite, values)) or hover_thrust <= 0.0:
+            raise ValueError("land detector inputs must be finite, with a positive hover thrust")
+        if self._t is not None and t < self._t:
+            raise ValueError(f"land detector time went backwards: {t} s after {self._t} s")
 
     def _next_state(
         self,
@@ -216,5 +239,27 @@ class LandDetector:
     def update_from_record(self, record: StepRecord, hover_thrust: float) -> LandState:
         """:meth:`update` from a :class:`firmware_sim.vehicle.StepRecord` (the state at its start)."""
         s = record.sensed
-        velocity = s.R_f.dot(s.v_f)  # gR_f v_f: the body velocity in {g}
-        return self.update(record.t, record.armed, record.gear_contact, velocity, s.w_f, record.f_th, hover_thrust)
+        wx, wy, _ = s.w_f.tolist()
+        t, thrust, hover_thrust = float(record.t), float(record.f_th), float(hover_thrust)
+        if record.armed and not record.gear_contact and self.state is LandState.IN_AIR:
+            return self._stay_in_air(t, s.v_f.tolist(), wx, wy, thrust, hover_thrust)
+        vx, vy, vz = s.R_f.dot(s.v_f).tolist()  # gR_f v_f: the body velocity in {g}
+        return self._advance(t, record.armed, record.gear_contact, vx, vy, vz, wx, wy, thrust, hover_thrust)
+
+    def _stay_in_air(
+        self, t: float, v_f: list[float], wx: float, wy: float, thrust: float, hover_thrust: float
+    ) -> LandState:
+        """:meth:`_advance` for an armed vehicle IN_AIR with no weight on its gear: it stays IN_AIR.
+
+        Without ground contact no stage can start, whatever the speeds and the thrust,
+        so the stages only reset (as their update with a false input does) and the
+        velocity in {g} is not needed: its finiteness is that of the body velocity
+        ``v_f`` (a rotation keeps a finite vector finite).
+        """
+        self._check(t, (t, *v_f, wx, wy, thrust, hover_thrust), hover_thrust)
+        self._t = t
+        self._contact.reset()
+        self._maybe.reset()
+        self._landed.reset()
+        self.just_landed = self.just_took_off = False
+        return LandState.IN_AIR

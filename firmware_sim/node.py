@@ -49,7 +49,7 @@ from firmware_sim.mavlink.clock import Pacer, SimClock, parse_speed
 from firmware_sim.mavlink.commands import CommandHandler
 from firmware_sim.flight_log import PARAMS_FILE, FlightLog, LoggedInput, read_inputs, read_run
 from firmware_sim.mavlink.home import Home, parse_home
-from firmware_sim.mavlink.link import LinkConfig, MavlinkLink
+from firmware_sim.mavlink.link import InputPoller, LinkConfig, MavlinkLink
 from firmware_sim.mavlink.messages import BUILDERS, DEFAULT_INTERVALS_US, TelemetrySource, statustext_messages
 from firmware_sim.mavlink.mission_service import MissionService, mission_item_reached_message
 from firmware_sim.mavlink.offboard import parse_local_ned
@@ -155,6 +155,7 @@ class Node:
             if config.signing_key is not None:
                 link.enable_signing(config.signing_key, link_id, link_config.name in config.signing_require)
             self.links.append(link)
+        self._poller = InputPoller(self.links)
         self._schedulers = {id(link): TelemetryScheduler(DEFAULT_INTERVALS_US, set(BUILDERS)) for link in self.links}
         self._source = TelemetrySource(self._sensed, 0.0, self.clock, self.commander, self.home, self.system_id, self.battery)
         self.params_service = ParamsService(self.params, self.vehicle, self.warn)
@@ -253,9 +254,7 @@ class Node:
         events.extend(self._interaction.update(record))
         while events:
             self.statustext(*events.pop(0))
-        for link in self.links:
-            for msg_id in self._schedulers[id(link)].due(now_us):
-                link.mav.send(BUILDERS[msg_id](self._source, link.mav))
+        self._send_telemetry(now_us)
         self.params_service.pump()
         if self.log is not None:
             self.log.state(self.clock.steps, record.t, self.vehicle.q.tolist(), self.vehicle.v.tolist())
@@ -269,16 +268,41 @@ class Node:
                 for msg in link.decode_frames(entry.frame):
                     self._dispatch(link, msg)
             return
-        for link in self.links:
-            for msg in link.poll():
+        for link, messages in self._poller.poll():  # one poll(2) for all links; only those with input are read
+            for msg in messages:
                 self._dispatch(link, msg)
+
+    def _send_telemetry(self, now_us: int) -> None:
+        """Send the messages due at ``now_us`` on each link; one due on both links in this step is built once.
+
+        A builder reads only this step's state (the encoder only constructs the message),
+        so the message built and packed for one link gives the next link the bytes it
+        would have built itself once its own sequence number is in
+        (:meth:`MavlinkLink.send_packed_elsewhere`).
+        """
+        built: dict[int, Any] = {}
+        source = self._source
+        for link in self.links:
+            due = self._schedulers[id(link)].due(now_us)
+            if not due:
+                continue
+            mav = link.mav
+            for msg_id in due:
+                msg = built.get(msg_id)
+                if msg is None:
+                    msg = built[msg_id] = BUILDERS[msg_id](source, mav)
+                    mav.send(msg)
+                else:
+                    link.send_packed_elsewhere(msg)
 
     def run(self, pacer: Pacer) -> None:
         """Step until :attr:`stop_requested` or the duration; raises SimulationError if the dynamics diverge."""
         end_steps = None if self.config.duration_s is None else round(self.config.duration_s / self.clock.dt)
+        paced = pacer.speed is not None  # at --speed max there is nothing to wait for
         while not self.stop_requested and (end_steps is None or self.clock.steps < end_steps):
             self.step()
-            pacer.wait(self.clock.time_s)
+            if paced:
+                pacer.wait(self.clock.time_s)
 
     def close(self) -> None:
         if self.zenoh is not None:

@@ -219,12 +219,14 @@ class Commander:
             self.events.append((SEVERITY_INFO, "Takeoff detected"))
             self._landed_since_us = None
         self.landed = landed
-        disarm_after = self.params["COM_DISARM_LAND"]
         since = self._landed_since_us
-        if self.armed and landed and since is not None and disarm_after >= 0 and not self.taking_off:
-            if now_us - since >= disarm_after * _US and not self.motors_on:
-                self.armed = False
-                self.events.append((SEVERITY_INFO, "Disarmed after landing"))
+        if not (self.armed and landed and since is not None):  # the usual step: nothing to disarm
+            return
+        disarm_after = self.params["COM_DISARM_LAND"]
+        due = disarm_after >= 0 and now_us - since >= disarm_after * _US
+        if due and not self.taking_off and not self.motors_on:
+            self.armed = False
+            self.events.append((SEVERITY_INFO, "Disarmed after landing"))
 
     # --- arming --------------------------------------------------------------------
     def arm(self) -> None:
@@ -486,9 +488,11 @@ class Commander:
             self.events.append((SEVERITY_INFO, "GCS link regained"))
 
     def _check_gcs_link(self, now_us: int) -> None:
-        action = int(self.params["NAV_DLL_ACT"])
         seen = self._failsafe.gcs_seen_us
-        if action == 0 or seen is None or self._failsafe.gcs_lost or not self.armed or self.landed:
+        if seen is None or self._failsafe.gcs_lost or not self.armed or self.landed:
+            return  # before the parameter lookup: no GCS heard (or already lost) is the usual step
+        action = int(self.params["NAV_DLL_ACT"])
+        if action == 0:
             return
         if now_us - seen > self.params["COM_DL_LOSS_T"] * _US:
             self._failsafe.gcs_lost = True
@@ -524,4 +528,4 @@ class _VelocityTask:
 
 def _pose_of(sensed: Sensed, landed: bool) -> Pose:
     east, north, up = sensed.r_f.tolist()
-    return Pose(east, north, up, float(sensed.phi_f[2]), landed)
+    return Pose(east, north, up, sensed.phi_f.item(2), landed)

@@ -10,8 +10,10 @@ link was told to send (MAVSDK's ``udpin://`` on ``--api-port``, a GCS on 14550).
 
 Input is non-blocking and capped per call (:data:`MAX_DATAGRAMS_PER_POLL`): a
 client flooding the port fills the kernel's buffer (which then drops), never
-the control loop. Every datagram is parsed on its own (the parser is reset in
-between), so a truncated frame cannot swallow the start of the next datagram;
+the control loop. :class:`InputPoller` asks all of a vehicle's links at once
+with one ``poll(2)`` per control step, so idle links cost one system call in
+all. Every datagram is parsed on its own (the parser is reset in between), so a
+truncated frame cannot swallow the start of the next datagram;
 frames with a bad CRC, garbage bytes, unknown messages and messages addressed
 to another system or component are dropped; so is unsigned or badly signed input
 on a link that requires signing (:mod:`firmware_sim.mavlink.signing`).
@@ -20,7 +22,9 @@ on a link that requires signing (:mod:`firmware_sim.mavlink.signing`).
 from __future__ import annotations
 
 import logging
+import select
 import socket
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -34,6 +38,8 @@ MAX_DATAGRAMS_PER_POLL = 8
 MAX_DATAGRAM_BYTES = 65535
 
 Address = tuple[str, int]
+_V2_MARKER = 0xFD
+_V2_MIN_FRAME = 12  # a MAVLink 2 header (10 bytes) and the checksum (2)
 _log = logging.getLogger(__name__)
 
 
@@ -63,7 +69,7 @@ class MavlinkLink:
         self.config = config
         self.remote: Address = config.remote
         self.sock = _bind(config)
-        dialect = load_dialect()
+        dialect = self._dialect = load_dialect()
         #: encoder: ``link.mav.send(msg)`` or ``link.mav.<name>_send(...)``
         self.mav: Any = dialect.MAVLink(_DatagramWriter(self), srcSystem=system_id, srcComponent=component_id)
         self._parser: Any = dialect.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
@@ -93,9 +99,38 @@ class MavlinkLink:
             except OSError:  # ECONNREFUSED from an earlier ICMP, ENOBUFS: telemetry is best-effort
                 pass
 
+    def send_packed_elsewhere(self, msg: Any) -> None:
+        """Send ``msg``, just packed and sent by another link of this vehicle, as :meth:`mav.send <send>` would.
+
+        An unsigned MAVLink 2 frame of the same system and component differs between
+        links only in its sequence byte and the checksum over it, so those two are redone
+        on the other link's bytes instead of packing again (pymavlink's pack costs several
+        microseconds a message). Anything else (a signed frame, MAVLink 1, another
+        source, an encoder with a send callback) is packed in full by ``self.mav``.
+        """
+        frame = msg.get_msgbuf()
+        mav = self.mav
+        if (
+            len(frame) < _V2_MIN_FRAME or frame[0] != _V2_MARKER or frame[2] != 0  # frame[2]: incompat flags
+            or frame[5] != mav.srcSystem or frame[6] != mav.srcComponent
+            or mav.signing.sign_outgoing or mav.send_callback is not None
+        ):  # fmt: skip
+            mav.send(msg)
+            return
+        out = bytearray(frame)
+        out[4] = mav.seq
+        crc = self._dialect.x25crc(out[1:-2])  # header after the marker, and the payload
+        crc.accumulate(bytes((msg.crc_extra,)))
+        out[-2:] = crc.crc.to_bytes(2, "little")
+        data = bytes(out)
+        self.send_bytes(data)
+        mav.seq = (mav.seq + 1) % 256  # MAVLink.send's bookkeeping
+        mav.total_packets_sent += 1
+        mav.total_bytes_sent += len(data)
+
     def poll(self, max_datagrams: int = MAX_DATAGRAMS_PER_POLL) -> list[Any]:
         """Read at most ``max_datagrams`` waiting datagrams; return their valid messages addressed to us."""
-        self._advance_signing_clock()
+        self.advance_signing_clock()
         messages: list[Any] = []
         for _ in range(max_datagrams):
             try:
@@ -113,7 +148,7 @@ class MavlinkLink:
                 messages.extend(decoded)
         return messages
 
-    def _advance_signing_clock(self) -> None:
+    def advance_signing_clock(self) -> None:
         """Keep the outgoing signing timestamp at wall time (the spec's clock, not simulation time).
 
         pymavlink adds only 1 (10 us) per frame signed, so without this the stream
@@ -156,6 +191,46 @@ class MavlinkLink:
 
     def close(self) -> None:
         self.sock.close()
+
+
+class InputPoller:
+    """The waiting input of several links, found with one ``poll(2)`` per control step.
+
+    Asking each link in turn costs a ``recvfrom`` per link per step that fails with
+    EAGAIN (a Python exception) when nothing came, which is nearly always. One poll
+    with a zero timeout tells which sockets hold a datagram or a pending error (an
+    earlier ICMP port unreachable, which :meth:`MavlinkLink.poll` consumes as it always
+    has), and only those are read. A datagram already waiting when the step starts is
+    therefore read in that same step, as before: the step an input is handled in does
+    not change.
+    """
+
+    def __init__(self, links: Sequence[MavlinkLink]) -> None:
+        self._links = tuple(links)
+        self._fds = tuple(link.sock.fileno() for link in self._links)
+        self._poll = select.poll()
+        for fd in self._fds:
+            self._poll.register(fd, select.POLLIN)
+
+    def poll(self) -> Iterator[tuple[MavlinkLink, list[Any]]]:
+        """(link, its messages as :meth:`MavlinkLink.poll` returns them) for each link with input, in link order.
+
+        Lazy: a link is read only when the caller has handled the links before it, as
+        when each link was polled in turn. Every link's signing clock advances, read or not.
+        """
+        events = self._poll.poll(0)
+        if not events:  # the usual step
+            for link in self._links:
+                link.advance_signing_clock()
+            return iter(())
+        return self._read({fd for fd, _ in events})
+
+    def _read(self, ready: set[int]) -> Iterator[tuple[MavlinkLink, list[Any]]]:
+        for link, fd in zip(self._links, self._fds):
+            if fd in ready:
+                yield link, link.poll()
+            else:
+                link.advance_signing_clock()
 
 
 def _bind(config: LinkConfig) -> socket.socket:

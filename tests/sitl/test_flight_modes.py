@@ -106,13 +106,15 @@ def test_end_effector_setpoint_over_the_dialect_moves_the_arm(sim: Sim) -> None:
     joints = sim.wait_for("UAVM_ARM_JOINT_STATE")
     assert len(joints.position) == 6 and all(math.isfinite(q) for q in joints.position)
     for bad in ((math.nan, 0, -0.7, 0, 0, 0), (3.0, 0, 0, 0, 0, 0), (0.3, 1.0, -0.2, 0, 0, 0), (0.4, 0, -0.7, 0, 1.5, 0)):
+        refusals = len(sim.texts())
         _send_ee_setpoint(sim, bad)
-        sim.collect(0.01)  # one per step is checked (the latest wins), so give each its own step
+        # one set-point per step is checked (the latest wins): the next goes out once this one's refusal came back
+        sim.wait_for("STATUSTEXT", cond=lambda m, n=refusals: len(sim.texts()) > n)  # a new text, not a chunk of the last
     after = sim.collect(3.0, lambda m: m.get_type() == "UAVM_EE_STATE")[-1]
     assert math.dist((after.x, after.y, after.z), (0.45, 0.05, -0.7)) < 0.02  # unchanged by the refusals
     texts = sim.texts()
     assert any("x is not finite" in t for t in texts)
-    assert sum("rad beyond the arm's reach within its joint limits" in t for t in texts) == 2
+    assert sum("rad beyond the arm's reach within its joint limits" in t for t in texts) == 2, texts
     assert any("RPY singular" in t for t in texts)
     # the paper's Task 2 set-point lies 0.07 m beyond reach: accepted (the springs hold the arm short of it)
     _send_ee_setpoint(sim, (0.6, 0.3, -1.0, 0.0, 0.0, 0.0))
