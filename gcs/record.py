@@ -228,6 +228,8 @@ class MavlinkReader(threading.Thread):
         super().__init__(name="uavm-record-mavlink", daemon=True)
         self.conn, self.inbox = conn, inbox
         self.stopping = threading.Event()
+        #: system id -> monotonic s of its latest message *received* (the writer may lag behind under load)
+        self.heard: dict[int, float] = {}
         self._outgoing: queue.Queue[Callable[[Any], None]] = queue.Queue()
 
     def send(self, action: Callable[[Any], None]) -> None:
@@ -242,6 +244,7 @@ class MavlinkReader(threading.Thread):
                 put((_NOTE, f"mavlink: {exc}", True))
                 continue
             if msg is not None and msg.get_type() != "BAD_DATA":
+                self.heard[msg.get_srcSystem()] = time.monotonic()
                 put((_MAV, time.time_ns(), msg))
             while not self._outgoing.empty():
                 try:
@@ -389,14 +392,20 @@ class Recorder:
                 self.request_stop(f"{o.duration_s:g} s of simulation time recorded")
         if o.until_disarmed and v.arming.disarmed_after_armed:
             self.request_stop("the vehicle disarmed")
-        if o.until_exit_s is not None and v.sysid is not None and now - v.last_mav_wall >= o.until_exit_s:
+        if o.until_exit_s is not None and v.sysid is not None and self._silent_s(now) >= o.until_exit_s:
             self.request_stop(f"the vehicle has been silent for {o.until_exit_s:g} s")
         self._check_link(now)
+
+    def _silent_s(self, now: float) -> float:
+        """Wall seconds since the vehicle's latest message was received (not written: the writer may lag)."""
+        v = self.vehicle
+        heard = self.reader.heard.get(v.sysid, 0.0) if v.sysid is not None else 0.0
+        return now - max(v.last_mav_wall, heard)
 
     def _check_link(self, now: float) -> None:
         """Report a vehicle silent for LINK_LOSS_S wall seconds (killed, unplugged) once; flush what was recorded."""
         v = self.vehicle
-        if v.sysid is None or v.lost or now - v.last_mav_wall < LINK_LOSS_S:
+        if v.sysid is None or v.lost or self._silent_s(now) < LINK_LOSS_S:
             return
         v.lost, v.losses = True, v.losses + 1
         self.writer.flush()  # everything up to the loss is on disk now, whatever happens next

@@ -99,10 +99,10 @@ RUN_GAP_NS = 1_000_000_000
 #: Gaps in a key's sequence numbers this soon after joining are zenoh settling the subscription (see SeqTracker).
 JOIN_SETTLE_SAMPLES = 100
 #: MCAP chunk size (bytes, uncompressed); chunks are also closed by every :meth:`RecordingWriter.flush`.
-#: The writer keeps one index entry per chunk for the summary (about 1.6 kB each, as the
-#: file's 26 channels are indexed per chunk): 8 MiB chunks hold that to about 0.6 MiB for
-#: an hour at --speed max, where 1 MiB chunks made it 5 MiB, the recorder's whole growth.
-CHUNK_SIZE = 8 << 20
+#: The writer keeps one index entry per chunk for the summary (about 1.6 kB each: 5 MiB
+#: for an hour at --speed max). Larger chunks shrink that but hold more in the chunk
+#: buffer at any moment (8 MiB chunks: an 8 MiB swing of the recorder's memory).
+CHUNK_SIZE = 1 << 20
 TLOG_TIMESTAMP = struct.Struct(">Q")  # us since the Unix epoch, big-endian (pymavlink's tlog)
 LIBRARY = "uavm-gcs record"
 

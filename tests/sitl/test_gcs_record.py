@@ -313,7 +313,8 @@ def test_a_killed_vehicle_is_reported_lost_and_the_recording_flushed(recorders: 
         "tlog ATTITUDE": max(m.time_boot_ms for m in _tlog_messages(tlog_path) if m.get_type() == "ATTITUDE"),
     }
     for what, ms in last.items():
-        assert last_ms - 1000.0 <= ms <= last_ms, f"{what}: last at {ms} ms, the vehicle's last at {last_ms} ms"
+        # Zenoh goes out every step, MAVLink every 20 ms or more: up to a period past the last MAVLink time
+        assert last_ms - 1000.0 <= ms <= last_ms + 100.0, f"{what}: last at {ms} ms, the vehicle's last at {last_ms} ms"
 
 
 def test_duration_stops_in_simulation_time(hovering: tuple[Sim, list[str]], recorders: list[Recorder], tmp_path: Path) -> None:
