@@ -410,3 +410,32 @@ def test_the_uav_setpoint_comes_from_position_target_or_the_scenario() -> None:
     data.mavlink["POSITION_TARGET_LOCAL_NED"] = empty
     source, sp = _uav_setpoint(data, get_scenario("free-flight"), t, 0.5)
     assert source == "scenario" and sp.tolist() == [[10.0, 10.0, 10.0]] * 3  # from the scenario's origin on
+
+
+class _CountingWriter:
+    def __init__(self) -> None:
+        self.flushes = 0
+
+    def flush(self) -> None:
+        self.flushes += 1
+
+
+def test_a_writer_behind_does_not_call_a_live_vehicle_lost(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Silence counts from the last message *received* (the reader thread), not the last one written."""
+    from gcs.record import LINK_LOSS_S, Recorder, RecordOptions
+
+    options = RecordOptions(mcap=tmp_path / "r.mcap", tlog=tmp_path / "r.tlog", connect="udpin://127.0.0.1:9",
+                            pymavlink_url="udpin:127.0.0.1:9", timeout_s=1.0, until_exit_s=2.0)  # fmt: skip
+    writer = _CountingWriter()
+    recorder = Recorder(options, conn=None, writer=writer, out=lambda text: None)  # type: ignore[arg-type]
+    try:
+        recorder.vehicle.sysid, recorder.vehicle.last_mav_wall = 5, 100.0  # the last message written
+        recorder.reader.heard[5] = 104.5  # received since, still waiting in the inbox
+        recorder._check_stops(105.0)
+        assert not recorder.vehicle.lost and recorder.stop_reason is None and writer.flushes == 0
+        recorder._check_stops(104.5 + LINK_LOSS_S)  # now silent for LINK_LOSS_S since it was last heard
+        assert recorder.vehicle.lost and recorder.vehicle.losses == 1 and writer.flushes == 1
+        assert recorder.stop_reason == "the vehicle has been silent for 2 s"
+        assert "lost the vehicle: no MAVLink for 3 s of wall time" in capsys.readouterr().err
+    finally:
+        recorder.zenoh.close()
