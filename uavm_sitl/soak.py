@@ -21,7 +21,8 @@ Checks (:class:`SoakReport`), all in simulation time (``time_boot_ms``/``time_us
 of the messages; a message without one takes the link's latest):
 
 - ``exceptions``: no ``Traceback``/``ERROR``/``CRITICAL`` in any process's output,
-  every process alive until it is stopped, exit codes 0 (each mission loop too);
+  every process alive until it is stopped, exit codes 0 (each mission loop too), and
+  the recorder never reported the vehicle lost;
 - ``zenoh``: per key, sequence numbers contiguous from the first sample received to
   the last, ``step - seq`` constant, ``t == step * SIM_DT``, all keys ending at the same step;
 - ``mavlink_rates``: every stream on the GCS link within :data:`RATE_TOLERANCE` of its
@@ -791,7 +792,10 @@ class _Soak:
             tail = (self.out / "missions" / f"loop-{loop['index']:04d}.log").read_text().strip().splitlines()[-3:]
             r.problems.append(f"mission loop {loop['index']} exited {loop.get('exit')}: {' | '.join(tail)}")
         r.recorder = _recorder_summary(outputs["recorder"])
-        r.checks["exceptions"] = ok and not failed and bool(self.loops)
+        losses = r.recorder.get("link_losses", 0)
+        if losses:  # the vehicle never stops sending: a loss is the recorder's (or the link's) fault
+            r.problems.append(f"recorder: reported the vehicle lost {losses} times")
+        r.checks["exceptions"] = ok and not failed and bool(self.loops) and not losses
 
     def _check_zenoh(self, zenoh: ZenohMeter) -> None:
         r = self.report
