@@ -385,9 +385,8 @@ class Recorder:
 
     def _check_stops(self, now: float) -> None:
         o, v = self.options, self.vehicle
-        if o.duration_s is not None and self.clock.recorded_ms >= o.duration_s * 1000.0:
-            if self._duration_reached_at is None:  # record nothing later than this; wait for Zenoh to get here
-                self._duration_reached_at, self._stop_at = now, (self.clock.run, self.clock.latest_ms or 0)
+        if self._duration_reached(now):
+            assert self._duration_reached_at is not None
             if self._zenoh_caught_up() or now - self._duration_reached_at >= ZENOH_CATCH_UP_S:
                 self.request_stop(f"{o.duration_s:g} s of simulation time recorded")
         if o.until_disarmed and v.arming.disarmed_after_armed:
@@ -395,6 +394,15 @@ class Recorder:
         if o.until_exit_s is not None and v.sysid is not None and self._silent_s(now) >= o.until_exit_s:
             self.request_stop(f"the vehicle has been silent for {o.until_exit_s:g} s")
         self._check_link(now)
+
+    def _duration_reached(self, now: float) -> bool:
+        """Whether --duration is recorded; the first time, nothing later than this is recorded any more."""
+        limit_s = self.options.duration_s
+        if limit_s is None or self.clock.recorded_ms < limit_s * 1000.0:
+            return False
+        if self._duration_reached_at is None:  # record nothing later than this; wait for Zenoh to get here
+            self._duration_reached_at, self._stop_at = now, (self.clock.run, self.clock.latest_ms or 0)
+        return True
 
     def _silent_s(self, now: float) -> float:
         """Wall seconds since the vehicle's latest message was received (not written: the writer may lag)."""
@@ -491,6 +499,7 @@ class Recorder:
         self.writer.mavlink(msg, log_time, wall_ns)
         v.mavlink_count += 1
         v.mavlink_types.add(msg.get_type())
+        self._duration_reached(time.monotonic())  # at once, not after the batch: a backlog must not overshoot
 
     def _heartbeat(self, msg: Any, src: int) -> None:
         v = self.vehicle
