@@ -70,14 +70,13 @@ def router_settings(listen: str, access: VehicleAccess | None, sysids: Iterable[
 
 def write_config(out: Path, listen: str, access: VehicleAccess, sysids: Iterable[int]) -> tuple[Path, Path]:
     """``out/router.json5`` and ``out/dictionary`` (0600) for ``zenohd -c out/router.json5``; their paths."""
+    dictionary, config = out / "dictionary", out / "router.json5"
+    settings = router_settings(listen, access, sysids, str(dictionary.resolve()))  # refused before anything is written
     try:
         out.mkdir(parents=True, exist_ok=True)
-        dictionary = out / "dictionary"
         fd = os.open(dictionary, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
         with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(dictionary_text([u for u in (access.vehicle, *access.subscribers) if u is not None]))
-        config = out / "router.json5"
-        settings = router_settings(listen, access, sysids, str(dictionary.resolve()))
+            f.write(dictionary_text(access.users))
         config.write_text(json.dumps(settings, indent=2) + "\n", encoding="utf-8")
     except OSError as exc:
         raise UavmError(f"--write-config {out}: cannot write it ({exc.strerror or exc})") from None
@@ -88,8 +87,7 @@ def write_config(out: Path, listen: str, access: VehicleAccess, sysids: Iterable
 def _session(listen: str, access: VehicleAccess | None, sysids: Iterable[int]) -> Iterator[Any]:
     import zenoh
 
-    users = [] if access is None else [u for u in (access.vehicle, *access.subscribers) if u is not None]
-    with private_dictionary(users) as dictionary:  # read by zenoh while the session opens, removed after
+    with private_dictionary(() if access is None else access.users) as dictionary:  # read by zenoh while the session opens, removed after
         settings = router_settings(listen, access, sysids, dictionary)
         try:
             session = zenoh.open(zenoh.Config.from_json5(json.dumps(settings)))
@@ -102,9 +100,10 @@ def _session(listen: str, access: VehicleAccess | None, sysids: Iterable[int]) -
 
 
 def run_router(listen: str, access: VehicleAccess | None, sysids: Iterable[int], ready: Any = print) -> None:
-    """Run the router until SIGINT or SIGTERM; ``ready`` gets the one readiness line once it listens."""
-    if access is not None and access.vehicle is None:
-        raise UavmError(f"{access.source}: a router needs the vehicle's credentials ('vehicle: {{user, password}}')")
+    """Run the router until SIGINT or SIGTERM; ``ready`` gets the one readiness line once it listens.
+
+    An access file without the vehicle's credentials is refused by :func:`router_config`.
+    """
     stop = threading.Event()
 
     def request_stop(signum: int, frame: FrameType | None) -> None:

@@ -120,6 +120,11 @@ class VehicleAccess:
     def subscriber_users(self) -> tuple[str, ...]:
         return tuple(c.user for c in self.subscribers)
 
+    @property
+    def users(self) -> tuple[Credentials, ...]:
+        """Everyone the file names: the vehicle (if given), then the subscribers (a router's dictionary)."""
+        return self.subscribers if self.vehicle is None else (self.vehicle, *self.subscribers)
+
 
 # --- files ---------------------------------------------------------------------------------
 class _Where:

@@ -210,7 +210,7 @@ def _router(access_file: Path, endpoint: str, acl: bool) -> Any:
     access = load_access(access_file)
     assert access.vehicle is not None
     # the harness picks the vehicle's instance (hence its sysid, 21..251) when it starts it: guard every sysid
-    with private_dictionary([access.vehicle, *access.subscribers]) as dictionary:
+    with private_dictionary(access.users) as dictionary:
         config = router_config(range(1, 256), access, endpoint, dictionary)
         if not acl:
             del config["access_control"]

@@ -131,13 +131,18 @@ def test_write_config_gives_files_zenoh_accepts(tmp_path: Path, access: Path) ->
     (["--write-config", "x"], "--write-config writes the access-controlled configuration"),
     (["--zenoh-auth", "ACCESS", "--sysid", "0"], "--sysid must be a MAVLink system id 1..255, got 0"),
     (["--zenoh-auth", "nowhere.yaml"], "nowhere.yaml: cannot read it"),
+    (["--zenoh-auth", "NO_VEHICLE", "--write-config", "OUT"], "a router needs the vehicle's credentials"),
 ])  # fmt: skip
-def test_bad_router_usage_is_one_line_and_exit_2(access: Path, args: list[str], message: str) -> None:
-    args = [str(access) if a == "ACCESS" else a for a in args]
+def test_bad_router_usage_is_one_line_and_exit_2(tmp_path: Path, access: Path, args: list[str], message: str) -> None:
+    no_vehicle = tmp_path / "no-vehicle.yaml"
+    no_vehicle.write_text(json.dumps({"subscribers": [{"user": GROUND.user, "password": GROUND.password}]}))
+    names = {"ACCESS": str(access), "NO_VEHICLE": str(no_vehicle), "OUT": str(tmp_path / "out")}
+    args = [names.get(a, a) for a in args]
     done = subprocess.run(_router_cmd("--listen", f"tcp/127.0.0.1:{_free_port()}", *args),
                           check=False, capture_output=True, text=True, timeout=WAIT_S)  # fmt: skip
     assert done.returncode == 2
     assert len(done.stderr.strip().splitlines()) == 1 and message in done.stderr, done.stderr
+    assert not (tmp_path / "out").exists()  # nothing written
 
 
 def test_a_taken_port_is_one_line_and_exit_2(access: Path) -> None:
