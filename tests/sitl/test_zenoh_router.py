@@ -12,6 +12,7 @@ import signal
 import subprocess
 import sys
 from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -44,11 +45,11 @@ def _router_cmd(*args: str) -> list[str]:
     return [sys.executable, "-m", "uavm_sitl.cli", "router", *args]
 
 
-@pytest.fixture
-def router(request: pytest.FixtureRequest) -> Iterator[tuple[str, subprocess.Popen[str], str]]:
-    """A running ``uavm-sitl router`` (its extra arguments from the test's parametrisation): endpoint, process, ready line."""
+@contextmanager
+def _running_router(*args: str) -> Iterator[tuple[str, subprocess.Popen[str], str]]:
+    """A running ``uavm-sitl router --listen EP *args``: the endpoint, the process, its readiness line; killed after."""
     endpoint = f"tcp/127.0.0.1:{_free_port()}"
-    process = subprocess.Popen(_router_cmd("--listen", endpoint, *request.param), stdout=subprocess.PIPE,
+    process = subprocess.Popen(_router_cmd("--listen", endpoint, *args), stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True)  # fmt: skip
     try:
         assert process.stdout is not None
@@ -76,23 +77,17 @@ def _all_steps(endpoint: str, credentials: Credentials | None, vehicle_args: lis
     return seqs
 
 
-@pytest.mark.parametrize("router", [()], indirect=True, ids=["open"])
-def test_an_open_router_forwards_every_step(router: tuple[str, subprocess.Popen[str], str]) -> None:
-    endpoint, process, ready = router
-    assert ready.strip() == f"uavm-sitl router ready: zenoh listen {endpoint}; no access control"
-    seqs = _all_steps(endpoint, None, [])
-    assert all(numbers == list(range(STEPS)) for numbers in seqs.values())
-    process.send_signal(signal.SIGTERM)
-    assert process.wait(timeout=WAIT_S) == 0
+def test_an_open_router_forwards_every_step() -> None:
+    with _running_router() as (endpoint, process, ready):
+        assert ready.strip() == f"uavm-sitl router ready: zenoh listen {endpoint}; no access control"
+        seqs = _all_steps(endpoint, None, [])
+        assert all(numbers == list(range(STEPS)) for numbers in seqs.values())
+        process.send_signal(signal.SIGTERM)
+        assert process.wait(timeout=WAIT_S) == 0
 
 
-def test_a_locked_router_serves_only_authenticated_subscribers(tmp_path: Path, access: Path) -> None:
-    endpoint = f"tcp/127.0.0.1:{_free_port()}"
-    process = subprocess.Popen(_router_cmd("--listen", endpoint, "--zenoh-auth", str(access)),
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
-    try:
-        assert process.stdout is not None
-        ready = process.stdout.readline()
+def test_a_locked_router_serves_only_authenticated_subscribers(access: Path) -> None:
+    with _running_router("--zenoh-auth", str(access)) as (endpoint, process, ready):
         assert "access control for every system id: vehicle user vehicle7, 1 subscribers" in ready, ready
         assert VEHICLE.password not in ready and GROUND.password not in ready
         with pytest.raises(UavmError, match="cannot connect"):  # no credentials: refused in the handshake
@@ -104,10 +99,6 @@ def test_a_locked_router_serves_only_authenticated_subscribers(tmp_path: Path, a
         process.send_signal(signal.SIGINT)
         assert process.wait(timeout=WAIT_S) == 0
         assert process.stderr is not None and VEHICLE.password not in process.stderr.read()
-    finally:
-        if process.poll() is None:
-            process.kill()
-        process.wait(timeout=10)
 
 
 def test_write_config_gives_files_zenoh_accepts(tmp_path: Path, access: Path) -> None:
