@@ -156,12 +156,17 @@ def _rate_cell(rate: float | None, expected: float | None) -> Text:
     return text
 
 
-def _mavlink_table(link: LinkView) -> Table:
+def _table(name_column: str, *number_columns: str) -> Table:
+    """A borderless table: the name column on the left, the number columns right-justified."""
     t = Table(box=None, padding=(0, 1), show_edge=False)
-    t.add_column("MAVLink message")
-    t.add_column("Hz", justify="right")
-    t.add_column("exp.", justify="right")
-    t.add_column("count", justify="right")
+    t.add_column(name_column)
+    for column in number_columns:
+        t.add_column(column, justify="right")
+    return t
+
+
+def _mavlink_table(link: LinkView) -> Table:
+    t = _table("MAVLink message", "Hz", "exp.", "count")
     for r in link.rates:
         t.add_row(r.name, _rate_cell(r.rate_hz, r.expected_hz), _f(r.expected_hz, "{:g}"), str(r.count),
                   style=None if _seen(r) else "dim")  # fmt: skip
@@ -193,15 +198,7 @@ def _zenoh_summary(z: ZenohView) -> Text:
 
 
 def _zenoh_table(z: ZenohView) -> Table:
-    t = Table(box=None, padding=(0, 1), show_edge=False)
-    t.add_column("key")
-    t.add_column("Hz (sim)", justify="right")
-    t.add_column("exp.", justify="right")
-    t.add_column("samples", justify="right")
-    t.add_column("gaps", justify="right")
-    t.add_column("last seq", justify="right")
-    t.add_column("t s", justify="right")
-    t.add_column("age s", justify="right")
+    t = _table("key", "Hz (sim)", "exp.", "samples", "gaps", "last seq", "t s", "age s")
     for st in z.streams:
         t.add_row(*_stream_cells(st))
     return t
