@@ -427,7 +427,7 @@ class Recorder:
         trackers = [t for t in self.trackers.values() if t.run == run]
         if not trackers:
             return not self.trackers
-        return all(t.latest_t is not None and t.latest_t * 1000.0 >= stop_ms for t in trackers)
+        return all(t.latest_t is not None and _sample_ms(t.latest_t) >= stop_ms for t in trackers)
 
     def _beyond_stop(self, run: int, t_ms: float) -> bool:
         return self._stop_at is not None and (run, t_ms) > self._stop_at
@@ -552,7 +552,7 @@ class Recorder:
         tracker = self.trackers.get(topic)
         if tracker is None:
             tracker = self.trackers[topic] = SeqTracker()
-        if self._beyond_stop(tracker.run, sample.t * 1000.0):
+        if self._beyond_stop(tracker.run, _sample_ms(sample.t)):
             tracker.latest_t = sample.t
             return
         run = tracker.observe(sample.seq, generation, self.clock.run)
@@ -590,6 +590,15 @@ class Recorder:
             "zenoh_dropped": sum(t.dropped for t in self.trackers.values()),
             "zenoh_join_skipped": sum(t.join_skipped for t in self.trackers.values()),
         }
+
+
+def _sample_ms(t_s: float) -> float:
+    """A Zenoh sample's time (s, step x dT) in ms to the microsecond, comparable with ``time_boot_ms``.
+
+    56660 x 0.001 s is 56.660000000000004 s: unrounded, the sample at the stop time would
+    count as beyond it and be dropped.
+    """
+    return round(t_s * 1000.0, 3)
 
 
 def summary_line(summary: dict[str, Any]) -> str:
