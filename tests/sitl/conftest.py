@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import subprocess
 import time
+from collections import deque
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
@@ -35,6 +36,8 @@ class Sim:
     mav: Any
     sim_ms: int = 0  # latest time_boot_ms seen
     seen: list[Any] = field(default_factory=list)  # STATUSTEXTs received
+    seen_ms: list[int] = field(default_factory=list)  # sim_ms when each of them arrived
+    _queued: deque[Any] = field(default_factory=deque)  # read ahead by newest_waiting_ms, not yet returned
 
     @property
     def proc(self) -> subprocess.Popen[str]:
@@ -61,20 +64,57 @@ class Sim:
         return ("127.0.0.1", GCS_LOCAL_BASE + self.instance)
 
     def recv(self, wall_timeout: float = 1.0) -> Any | None:
-        msg = self.mav.recv_match(blocking=True, timeout=wall_timeout)
+        """The next message, queued ones first (None after ``wall_timeout`` wall seconds; 0: none waiting)."""
+        if self._queued:
+            msg = self._queued.popleft()
+        else:
+            msg = self.mav.recv_match(blocking=wall_timeout > 0, timeout=wall_timeout if wall_timeout > 0 else None)
         if msg is not None and hasattr(msg, "time_boot_ms") and msg.get_srcSystem() == self.sysid:
             self.sim_ms = max(self.sim_ms, int(msg.time_boot_ms))
         if msg is not None and msg.get_type() == "STATUSTEXT":
             self.seen.append(msg)
+            self.seen_ms.append(self.sim_ms)
         return msg
 
+    def newest_waiting_ms(self) -> int | None:
+        """The simulation time (ms) of the newest message already waiting; None if none carries one.
+
+        At ``--speed max`` the vehicle does not wait for a slow client: a test busy for
+        0.2 s of wall time finds a second of simulation time queued. A wait whose window
+        started at the oldest queued message would run out before it reached a reply
+        queued behind that backlog, so waits start their window here. The messages read
+        are kept, in order, for :meth:`recv`.
+        """
+        newest: int | None = None
+        deadline = time.monotonic() + 1.0  # a vehicle outpacing the reads ends this, as it did before
+        while time.monotonic() < deadline:
+            msg = self.mav.recv_match(blocking=False)
+            if msg is None:
+                break
+            self._queued.append(msg)
+            if hasattr(msg, "time_boot_ms") and msg.get_srcSystem() == self.sysid:
+                newest = max(newest or 0, int(msg.time_boot_ms))
+        return newest
+
+    def drain(self) -> None:
+        """Read every message already waiting (STATUSTEXTs into :attr:`seen`, the clock to the newest)."""
+        self.newest_waiting_ms()
+        while self._queued:
+            self.recv(0)
+
+    def _window_start_ms(self) -> int | None:
+        """Where a wait's window starts: the newest message waiting (or None: the next message's time)."""
+        newest = self.newest_waiting_ms()
+        return None if newest is None else max(newest, self.sim_ms)
+
     def collect(self, sim_seconds: float, keep: Callable[[Any], bool] = lambda m: True) -> list[Any]:
-        """Every message kept by ``keep`` during the next ``sim_seconds`` of simulation time."""
+        """Every message kept by ``keep`` from now until ``sim_seconds`` after the newest already waiting."""
+        start_ms = self._window_start_ms()
         out: list[Any] = []
         first = self.recv()
         if first is not None and keep(first):
             out.append(first)
-        end_ms = self.sim_ms + sim_seconds * 1000.0
+        end_ms = (self.sim_ms if start_ms is None else start_ms) + sim_seconds * 1000.0
         deadline = time.monotonic() + WALL_SAFETY_S
         while self.sim_ms < end_ms:
             assert time.monotonic() < deadline, f"simulation stalled at {self.sim_ms} ms"
@@ -83,14 +123,22 @@ class Sim:
                 out.append(msg)
         return out
 
-    def wait_for(self, kind: str, sim_seconds: float = 3.0, cond: Callable[[Any], bool] = lambda m: True) -> Any:
-        """The first ``kind`` message satisfying ``cond`` within ``sim_seconds`` of simulation time."""
-        start_ms: int | None = None
+    def wait_for(self, kind: str, sim_seconds: float = 3.0, cond: Callable[[Any], bool] = lambda m: True,
+                 others: list[Any] | None = None) -> Any:  # fmt: skip
+        """The first ``kind`` message satisfying ``cond`` within ``sim_seconds`` of simulation time.
+
+        The window starts at the newest message already waiting (:meth:`newest_waiting_ms`),
+        so it counts from about when the request was sent. ``others`` collects every other
+        message before the match.
+        """
+        start_ms = self._window_start_ms()
         deadline = time.monotonic() + WALL_SAFETY_S
         while time.monotonic() < deadline:
             msg = self.recv()
             if msg is not None and msg.get_type() == kind and cond(msg):
                 return msg
+            if msg is not None and others is not None:
+                others.append(msg)
             start_ms = self.sim_ms if start_ms is None else start_ms
             if self.sim_ms > start_ms + sim_seconds * 1000.0:
                 break
@@ -102,17 +150,21 @@ class Sim:
 
     def texts(self) -> list[str]:
         """Every STATUSTEXT received so far, chunked ones (MAVLink 2 ``id`` != 0) joined in order."""
-        out: list[str] = []
+        return [text for text, _ in self.texts_with_ms()]
+
+    def texts_with_ms(self) -> list[tuple[str, int]]:
+        """:meth:`texts`, each with the simulation time (ms) its first chunk arrived at."""
+        out: list[list[Any]] = []
         chunks: dict[int, int] = {}  # id -> index in out
-        for m in self.seen:
+        for m, ms in zip(self.seen, self.seen_ms, strict=True):
             ident = getattr(m, "id", 0)
             if ident and ident in chunks:
-                out[chunks[ident]] += m.text
+                out[chunks[ident]][0] += m.text
                 continue
             if ident:
                 chunks[ident] = len(out)
-            out.append(m.text)
-        return out
+            out.append([m.text, ms])
+        return [(text, ms) for text, ms in out]
 
     def command_long(self, command: int, *params: float, attempts: int = 1) -> Any:
         """Send COMMAND_LONG (up to ``attempts`` times, 1 s of simulation time apart) and return its ACK."""

@@ -79,7 +79,6 @@ class Probe:
 
     def __init__(self, sim: Sim) -> None:
         self.sim = sim
-        self._text_ms: list[float] = []  # simulation time (ms) each of sim.texts() was first seen
         # a large receive buffer and no telemetry the checks do not read: at --speed max no reply is lost
         sim.mav.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
         self.home = self.wait("HOME_POSITION", 3.0)
@@ -110,34 +109,23 @@ class Probe:
         return self.ack(command)
 
     # --- receiving ----------------------------------------------------------------------
-    def wait(self, kind: str, sim_seconds: float = 1.0, cond: Any = lambda m: True) -> Any:
-        """The next ``kind`` from the vehicle (its system id) satisfying ``cond``."""
+    def wait(self, kind: str, sim_seconds: float = 1.0, cond: Any = lambda m: True, others: list[Any] | None = None) -> Any:
+        """The next ``kind`` from the vehicle (its system id) satisfying ``cond`` (``others``: what came before it)."""
         sysid = self.sim.sysid
-        msg = self.sim.wait_for(kind, sim_seconds, lambda m: m.get_srcSystem() == sysid and cond(m))
-        self._stamp_texts()
+        msg = self.sim.wait_for(kind, sim_seconds, lambda m: m.get_srcSystem() == sysid and cond(m), others)
         return msg
 
     def wait_collecting(self, kind: str, cond: Any, sim_seconds: float = 1.0) -> tuple[Any, list[Any]]:
         """The next ``kind`` from the vehicle satisfying ``cond``, and every other message of the vehicle before it."""
-        earlier: list[Any] = []
-        start_ms = self.sim.sim_ms
-        deadline = time.monotonic() + WALL_SAFETY_S
-        while time.monotonic() < deadline and self.sim.sim_ms <= start_ms + sim_seconds * 1000.0:
-            msg = self.sim.recv()
-            if msg is None or msg.get_srcSystem() != self.sim.sysid:
-                continue
-            if msg.get_type() == kind and cond(msg):
-                self._stamp_texts()
-                return msg, earlier
-            earlier.append(msg)
-        raise AssertionError(f"no {kind} within {sim_seconds} s of simulation time; got {[m.get_type() for m in earlier][-20:]}")
+        others: list[Any] = []
+        msg = self.wait(kind, sim_seconds, cond, others)
+        return msg, [m for m in others if m.get_srcSystem() == self.sim.sysid]
 
     def ack(self, command: int) -> Any:
         return self.wait("COMMAND_ACK", 1.0, lambda m: m.command == command)
 
     def mark(self) -> int:
         """A mark in the texts received so far (for :meth:`reason`)."""
-        self._stamp_texts()
         return len(self.sim.texts())
 
     def reason(self, mark: int, phrase: str, sim_seconds: float = 0.0) -> str:
@@ -146,18 +134,17 @@ class Probe:
         When none came, a matching text sent within the vehicle's repeat window before is
         accepted (it suppresses an identical text repeated within 1 s of simulation time).
         """
+        self.sim.drain()  # the texts already waiting; the window starts after them
         start_ms = self.sim.sim_ms  # the repeat window counts back from here, not from the end of the wait
         end_ms = start_ms + sim_seconds * 1000.0
         while True:
-            self._stamp_texts()
             hits = [t for t in self.sim.texts()[mark:] if phrase in t]
             if hits:
                 return hits[0]
             if self.sim.sim_ms >= end_ms:
                 break
             self.sim.recv()
-        texts = zip(self.sim.texts(), self._text_ms, strict=True)
-        recent = [t for t, ms in texts if ms >= start_ms - REPEAT_WINDOW_MS and phrase in t]
+        recent = [t for t, ms in self.sim.texts_with_ms() if ms >= start_ms - REPEAT_WINDOW_MS and phrase in t]
         assert recent, f"no STATUSTEXT containing {phrase!r}; new texts: {self.sim.texts()[mark:]}"
         return recent[-1]
 
@@ -185,7 +172,6 @@ class Probe:
                 acks += 1
             elif kind in _STATE_KINDS:
                 got.setdefault(kind, msg)
-        self._stamp_texts()
         hb, target, current, ee = (got[k] for k in _STATE_KINDS)
         return State(
             hb.custom_mode, bool(hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED), (target.x, target.y, target.z, target.yaw),
@@ -198,7 +184,3 @@ class Probe:
         differences = self.baseline.differences(self.state())
         assert "error handling" not in self.sim.stderr(), self.sim.stderr()[-2000:]
         assert not differences, differences
-
-    def _stamp_texts(self) -> None:
-        n = len(self.sim.texts())
-        self._text_ms.extend([float(self.sim.sim_ms)] * (n - len(self._text_ms)))
