@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import json
 import os
-import re
 import select
 import signal
 import subprocess
@@ -271,13 +270,17 @@ def test_an_unreachable_zenoh_shows_as_such_and_the_view_runs_on(layout: tuple[p
     vehicle = Vehicle(lay, port, speed=2, zenoh=False)
     cleanup.append(vehicle)
     vehicle.start()
-    # --once ends --timeout wall seconds after the vehicle is found (no --duration: 1 s of simulation time)...
-    cmd = [sys.executable, "-m", "gcs.cli", "monitor", "--once", "--duration", "1000", "--timeout", "4",
-           "--log-lines", "4", "--connect", f"udpin://127.0.0.1:{port}"]  # fmt: skip
-    done = subprocess.run(cmd, check=False, capture_output=True, text=True, timeout=READY_TIMEOUT_S + WALL_SAFETY_S,
-                          env={**os.environ, "COLUMNS": "160"})  # fmt: skip
-    assert done.returncode == 0, done.stderr
-    view = done.stdout  # ... by then a connection attempt (2 s) has failed
-    assert "LINK OK" in view and "AUTO.LOITER" in view
-    assert f"Zenoh  unreachable {lay.zenoh_endpoint}  Unable to connect" in view
-    assert re.search(r"UAVM_EE_STATE +50\.0 +50 ", view), view  # MAVLink runs on, at its rate
+    monitor = Monitor("--connect", f"udpin://127.0.0.1:{port}", "--timeout", str(READY_TIMEOUT_S))
+    cleanup.append(monitor)
+    # the state, not a frame at a fixed wall time: one attempt takes up to ZENOH_CONNECT_TIMEOUT_S after zenoh's import
+    failed = monitor.until(lambda s: s["zenoh"]["status"] == "unreachable", "zenoh unreachable")
+    assert failed["zenoh"]["endpoint"] == lay.zenoh_endpoint and "Unable to connect" in failed["zenoh"]["error"]
+    assert failed["link"]["status"] == "ok" and failed["uav"]["mode"] == "AUTO.LOITER"
+    since = failed["sim"]["time_s"]
+    later = monitor.until(lambda s: s["sim"]["time_s"] >= since + 2.0, "2 s of simulation time more")
+    rates = {rate["name"]: rate for rate in later["link"]["rates"]}
+    assert rates["UAVM_EE_STATE"]["rate_hz"] == pytest.approx(50.0, rel=0.1)  # MAVLink runs on, at its rate
+    assert later["zenoh"]["status"] in ("unreachable", "connecting")  # retried, never connected
+    assert any(line["text"].startswith(f"zenoh unreachable {lay.zenoh_endpoint}") for line in later["log"])
+    monitor.proc.send_signal(signal.SIGINT)
+    assert monitor.finish() == 0, monitor.log()

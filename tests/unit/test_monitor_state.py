@@ -388,6 +388,7 @@ def test_zenoh_status_changes_are_shown_and_logged() -> None:
     snap = state.snapshot(0.0)
     assert (snap.zenoh.status, snap.zenoh.error) == ("unreachable", "timeout")
     assert [line.text for line in snap.log] == ["zenoh unreachable tcp/127.0.0.1:7447: timeout"]
+    assert "Zenoh  unreachable tcp/127.0.0.1:7447  timeout" in render_text(snap, width=160)
 
 
 # --- snapshot and view --------------------------------------------------------------------------
