@@ -218,6 +218,7 @@ class ZenohFeed:
         self.decode_errors = 0
         self._session: Any = None
         self._subscribers: list[tuple[Kind, Any]] = []
+        self._installed: tuple[int, str, object] | None = None  # the want the subscribers were declared for
         self._thread: threading.Thread | None = None
         if enabled:
             self._thread = threading.Thread(target=self._run, name="monitor-zenoh", daemon=True)
@@ -241,9 +242,16 @@ class ZenohFeed:
         self._wake.set()
 
     def drain(self) -> list[ZenohBatch]:
-        """The batches received since the last call, in order per key."""
+        """The batches received since the last call, in order per key.
+
+        None while a new want waits for its subscribers: the old session reconnects to
+        a restarted vehicle by itself, and what it delivers until the new subscribers
+        take over would join the new boot's stream to a later first sample as a gap.
+        """
         out: list[ZenohBatch] = []
         with self._lock:  # the worker swaps subscribers under it
+            if self._installed != self._want:
+                return out
             for kind, subscriber in self._subscribers:
                 while True:
                     try:
@@ -271,14 +279,15 @@ class ZenohFeed:
             if want is None or (want == have and not failed):
                 continue
             self._disconnect()
-            have, failed = want, not self._connect(want[0], want[1])
+            have, failed = want, not self._connect(want)
         self._disconnect()
 
-    def _connect(self, sysid: int, endpoint: str) -> bool:
+    def _connect(self, want: tuple[int, str, object]) -> bool:
         import zenoh
 
         from uavm_sitl.zenoh_client import open_session
 
+        sysid, endpoint, _ = want
         self._set_status("connecting", endpoint, None)
         try:
             session = open_session(endpoint, timeout_s=ZENOH_CONNECT_TIMEOUT_S, credentials=self._credentials)
@@ -293,14 +302,14 @@ class ZenohFeed:
             self._set_status("unreachable", endpoint, str(exc))
             return False
         with self._lock:
-            self._session, self._subscribers = session, subscribers
+            self._session, self._subscribers, self._installed = session, subscribers, want
             self._status = ("connected", endpoint, None)
         return True
 
     def _disconnect(self) -> None:
         with self._lock:
             session, subscribers = self._session, self._subscribers
-            self._session, self._subscribers = None, []
+            self._session, self._subscribers, self._installed = None, [], None
         for _, subscriber in subscribers:
             try:
                 subscriber.undeclare()
