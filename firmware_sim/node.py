@@ -217,6 +217,19 @@ class Node:
             for msg in statustext_messages(link.mav, severity, text, self._statustext_id):
                 link.mav.send(msg)
 
+    def announce_boot(self) -> None:
+        """HEARTBEAT with MAV_STATE_BOOT on every link: up, its clock not yet running (PX4 says BOOT while it boots).
+
+        Sent while ``--zenoh-wait`` holds the first step, so that a ground client that
+        learns the system id from the heartbeat (``uavm-gcs record``, ``monitor``) can
+        subscribe to the Zenoh keys the vehicle waits for.
+        """
+        for link in self.links:
+            link.advance_signing_clock()
+            msg = BUILDERS[_d.MAVLINK_MSG_ID_HEARTBEAT](self._source, link.mav)
+            msg.system_status = _d.MAV_STATE_BOOT
+            link.mav.send(msg)
+
     # --- the loop ----------------------------------------------------------------------
     def readiness_line(self) -> str:
         """The one line printed when the node is ready: where it listens and sends."""
@@ -409,7 +422,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--signing-require", default="gcs", metavar="LINKS",
                    help="links that accept only signed input: gcs, api, gcs,api or none (default gcs; MAVSDK 4 cannot sign)")
     p.add_argument("--zenoh-wait", type=float, default=0.0, metavar="S",
-                   help="before the first step, wait up to S wall seconds for a subscriber on every Zenoh key")
+                   help="before the first step, wait up to S wall seconds for a subscriber on every Zenoh key "
+                        "(meanwhile a HEARTBEAT with state BOOT every wall second)")
     return p
 
 
@@ -533,10 +547,15 @@ def _wait_for_zenoh_subscribers(node: Node, wall_s: float) -> None:
     if node.zenoh is None:
         return
     deadline = time.monotonic() + wall_s
+    next_heartbeat = time.monotonic()
     while not node.zenoh.has_subscribers() and not node.stop_requested:
-        if time.monotonic() >= deadline:
+        now = time.monotonic()
+        if now >= deadline:
             _log.warning("no Zenoh subscriber on every key within %.1f s; starting anyway", wall_s)
             return
+        if now >= next_heartbeat:  # 1 Hz of wall time, as a booting PX4 announces itself
+            node.announce_boot()
+            next_heartbeat = now + 1.0
         time.sleep(0.005)  # the simulation has not started: this wait is in wall time by nature
     _log.info("Zenoh subscribers present; starting")
 

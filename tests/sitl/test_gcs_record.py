@@ -42,6 +42,7 @@ from pymavlink import mavutil
 from gcs.cli import main as gcs_main
 from gcs.recording import JOIN_SETTLE_SAMPLES, read_recording
 from uavm_sitl import ports, testing
+from uavm_sitl.params import ParamSet
 from uavm_sitl.report import compute_metrics
 from uavm_sitl.scenarios import SetpointChange, get_scenario
 from uavm_sitl.simulate import run_scenario
@@ -386,7 +387,9 @@ def test_report_of_a_recorded_wall_flight_matches_the_in_process_scenario(record
     recorders.append(rec)
     rec.wait_line("recording")
     gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{layout.gcs_port}", source_system=245, source_component=190)
-    vehicle = Vehicle(layout, port, "--duration", str(DURATION_S), env="wall", speed="max", log_dir=log)
+    # --zenoh-wait: the vehicle holds step 0, saying BOOT in its heartbeat, until the recorder has subscribed
+    vehicle = Vehicle(layout, port, "--duration", str(DURATION_S), "--zenoh-wait", str(WALL_SAFETY_S), env="wall",
+                      speed="max", log_dir=log)  # fmt: skip
     try:
         rec.wait_line("zenoh: receiving")  # the recorder has the vehicle's Zenoh samples before the set-point
         assert gcs.wait_heartbeat(timeout=WALL_SAFETY_S) is not None
@@ -403,8 +406,10 @@ def test_report_of_a_recorded_wall_flight_matches_the_in_process_scenario(record
     tlog = _tlog_messages(tmp_path / "wall.tlog")
     assert {"HEARTBEAT", "LOCAL_POSITION_NED", "ATTITUDE", "UAVM_EE_STATE"} <= {m.get_type() for m in tlog}
     with open(tmp_path / "wall.mcap", "rb") as f:
-        forces = [json.loads(m.data)["force"]["x"] for _, _, m in make_reader(f).iter_messages(topics=[f"uavm/{layout.system_id}/arm/wrench"])]
-    assert min(forces) < -10.0  # the wall pushed back
+        wrenches = [json.loads(m.data) for _, _, m in make_reader(f).iter_messages(topics=[f"uavm/{layout.system_id}/arm/wrench"])]
+    steps = round(DURATION_S / float(ParamSet()["SIM_DT"]))
+    assert [w["step"] for w in wrenches] == list(range(steps))  # from step 0, every step
+    assert min(w["force"]["x"] for w in wrenches) < -10.0  # the wall pushed back
 
     out = tmp_path / "report"
     assert gcs_main(["report", str(tmp_path / "wall.mcap"), "--out", str(out)]) == 0

@@ -28,6 +28,7 @@ from typing import IO, Any
 
 import pytest
 import zenoh
+from pymavlink import mavutil
 
 from firmware_sim.node import Node, config_from_args, main
 from firmware_sim.vehicle import StepRecord
@@ -227,6 +228,25 @@ def test_speed_1_publishes_every_step_in_its_own_put_with_the_vehicle_values() -
     assert_match_reference(got, reference_records(WALL, max(v[-1].step for v in got.values()) + 1))
     assert_non_trivial(got)
     assert all(set(c) == {1} for c in sizes.counts.values()), "at speed 1 every step is one put"
+
+
+def test_held_by_zenoh_wait_the_vehicle_says_boot_and_starts_at_step_0_once_subscribed() -> None:
+    layout = free_layout()
+    gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{layout.gcs_port}", source_system=245, source_component=190)
+    vehicle = _Vehicle(layout, "--speed", "max", "--zenoh-wait", str(WALL_SAFETY_S))
+    try:
+        first = gcs.recv_match(blocking=True, timeout=WALL_SAFETY_S)  # a ground client finds it before it runs
+        assert first is not None and first.get_type() == "HEARTBEAT", first
+        assert first.system_status == mavutil.mavlink.MAV_STATE_BOOT
+        with TelemetryStream(_endpoint(vehicle.ready_line), vehicle.sysid) as stream:
+            got = collect(stream, lambda g: all(len(v) >= 100 for v in g.values()))
+        assert all(samples[0].step == 0 for samples in got.values()), {k: v[0] for k, v in got.items()}
+        running = gcs.recv_match(type="HEARTBEAT", blocking=True, timeout=WALL_SAFETY_S,
+                                 condition="HEARTBEAT.system_status != 0 and HEARTBEAT.system_status != 1")  # fmt: skip
+        assert running is not None and running.system_status == mavutil.mavlink.MAV_STATE_ACTIVE  # hovering, armed
+    finally:
+        vehicle.stop()
+        gcs.close()
 
 
 def test_speed_max_batches_and_delivers_every_step_from_0_through_the_stop(router: str) -> None:
