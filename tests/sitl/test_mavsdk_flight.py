@@ -124,7 +124,10 @@ async def test_arm_takeoff_to_mis_takeoff_alt_land_and_disarm(grounded: Drone) -
         t_disarmed = await clock.until(lambda: armed.latest is False, 10.0, "disarmed after landing")
     assert abs(_relative_alt(position.latest) - ground_alt) < 0.1
     delay = float(PARAMETERS["COM_DISARM_LAND"].default)
-    assert delay - 0.3 <= t_disarmed - t_down <= delay + 1.5  # COM_DISARM_LAND, +1 heartbeat of 1 Hz
+    # COM_DISARM_LAND after touchdown. Both ends are arrival times: the armed flag comes with the 1 Hz heartbeat
+    # (up to 1 s late), the landed state at 5 Hz, and MAVSDK's delivery is wall time, a few tenths of a second of
+    # simulation time at --speed max on a loaded machine. A disarm at touchdown would measure below 1.0 s.
+    assert delay - 0.8 <= t_disarmed - t_down <= delay + 1.5
     states = _changes([v for _, v in landed.values])
     assert states == [LandedState.ON_GROUND, LandedState.TAKING_OFF, LandedState.IN_AIR, LandedState.LANDING,
                       LandedState.ON_GROUND], states  # fmt: skip
