@@ -55,11 +55,17 @@ import yaml
 from uavm_sitl.errors import ParameterError, UavmError
 from uavm_sitl.params import PARAMETERS, settable_in_flight
 from uavm_sitl.protocol.mission_items import (
+    AMSL_FRAMES,
+    FRAMES_OF,
+    GLOBAL_FRAMES,
     GLOBAL_XY_SCALE,
     LOCAL_XY_SCALE,
+    MAX_ITEMS,
     ItemFields,
     MavCmd,
     MavFrame,
+    here_xy,
+    is_here,
 )
 
 FORMAT_VERSION = 1
@@ -69,29 +75,12 @@ SpeedValue = float | Literal["default", "keep"]
 PathPart = str | int
 DocPath = tuple[PathPart, ...]
 
-#: Items a mission may hold (the vehicle's MAX_ITEMS).
-MAX_ITEMS = 1000
 #: The vehicle's set-point box (firmware_sim/flight/setpoint.py): horizontal distance from home, altitude band.
 MAX_HORIZONTAL_M = 1000.0
 MAX_UP_M = 500.0
-INT32_MAX = 2**31 - 1
 _MAX_FILE_BYTES = 1 << 20
 _MAX_NODES = 200_000  # YAML nodes after alias expansion (a "billion laughs" file stops here)
 _MAX_DEPTH = 32
-
-
-_GLOBAL_FRAMES = frozenset({MavFrame.GLOBAL, MavFrame.GLOBAL_INT, MavFrame.GLOBAL_RELATIVE_ALT, MavFrame.GLOBAL_RELATIVE_ALT_INT})
-_AMSL_FRAMES = frozenset({MavFrame.GLOBAL, MavFrame.GLOBAL_INT})
-_POSITION_FRAMES = _GLOBAL_FRAMES | {MavFrame.LOCAL_NED}
-_FRAMES_OF: dict[MavCmd, frozenset[MavFrame]] = {  # as the vehicle's mission.py accepts them
-    MavCmd.NAV_WAYPOINT: _POSITION_FRAMES,
-    MavCmd.NAV_LOITER_TIME: _POSITION_FRAMES,
-    MavCmd.NAV_LAND: _POSITION_FRAMES,
-    MavCmd.NAV_TAKEOFF: _POSITION_FRAMES,
-    MavCmd.NAV_RETURN_TO_LAUNCH: _POSITION_FRAMES | {MavFrame.MISSION},
-    MavCmd.DO_CHANGE_SPEED: _POSITION_FRAMES | {MavFrame.MISSION},
-    MavCmd.UAVM_EE_SETPOINT: frozenset({MavFrame.MISSION}),
-}
 
 
 # --- errors --------------------------------------------------------------------------------
@@ -561,8 +550,8 @@ class _Positions:
 
     @property
     def here(self) -> tuple[int, int]:
-        """x/y that say "where the vehicle is" (the vehicle's mission.py: INT32_MAX, or 0/0 in global frames)."""
-        return (INT32_MAX, INT32_MAX) if self.frame == MavFrame.LOCAL_NED else (0, 0)
+        """x/y that say "where the vehicle is" in the plan's frame."""
+        return here_xy(self.frame)
 
 
 def to_mission_items(plan: MissionPlan, home: HomeLike | None = None, *, position_frame: PositionFrame = "local_ned") -> list[ItemFields]:
@@ -691,9 +680,9 @@ class _Decoder:
             mav_frame = MavFrame(f.frame)
         except ValueError:
             raise MissionValueError((), f"frame {f.frame} not supported") from None
-        if mav_frame not in _FRAMES_OF[command]:
+        if mav_frame not in FRAMES_OF[command]:
             raise MissionValueError((), f"{command.name} in frame {mav_frame.name} not supported")
-        if mav_frame in _GLOBAL_FRAMES and self.home is None:
+        if mav_frame in GLOBAL_FRAMES and self.home is None:
             raise MissionValueError((), f"{command.name} in the global frame {mav_frame.name}: the vehicle's home is needed")
         autocontinue = bool(f.autocontinue)
         kind = _COMMAND_KIND[command]
@@ -710,13 +699,13 @@ class _Decoder:
             radius = None if math.isnan(f.param2) or f.param2 == 0.0 else _nice_f32(f.param2)
             return Waypoint(x, y, z, self._yaw(f.param4), self._time(f.param1), radius, autocontinue)
         if command == MavCmd.NAV_LOITER_TIME:
-            if self._here(mav_frame, f):
+            if is_here(f.x, f.y, mav_frame):
                 z = self._z_of_up(self._up(mav_frame, f.z))
                 return Hold(self._time(f.param1), None, None, z, self._yaw(f.param4), autocontinue)
             x, y, z = self._position(mav_frame, f)
             return Hold(self._time(f.param1), x, y, z, self._yaw(f.param4), autocontinue)
         if command == MavCmd.NAV_LAND:
-            if self._here(mav_frame, f):
+            if is_here(f.x, f.y, mav_frame):
                 return Land(None, None, autocontinue)
             x, y, _ = self._position(mav_frame, f, altitude=False)
             return Land(x, y, autocontinue)
@@ -751,19 +740,13 @@ class _Decoder:
             return _wrap180(_nice_f32(p4))
         return _nicest(_wrap180(90.0 - p4), lambda c: _f32(_wrap180(90.0 - c)), p4)
 
-    @staticmethod
-    def _here(mav_frame: MavFrame, f: ItemFields) -> bool:
-        if f.x == INT32_MAX and f.y == INT32_MAX:
-            return True
-        return mav_frame in _GLOBAL_FRAMES and f.x == 0 and f.y == 0
-
     def _up(self, mav_frame: MavFrame, z: float) -> float:
         """Altitude above home (m) of a z field."""
         if not math.isfinite(z):
             return z
         if mav_frame == MavFrame.LOCAL_NED:
             return _nicest(-z, lambda c: _f32(-c), z)
-        if mav_frame in _AMSL_FRAMES:
+        if mav_frame in AMSL_FRAMES:
             assert self.home is not None
             alt = self.home.alt_amsl_m
             return _nicest(z - alt, lambda c: _f32(c + alt), z)

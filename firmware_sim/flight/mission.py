@@ -80,12 +80,18 @@ from uavm_sitl.errors import ProtocolError
 from uavm_sitl.params import PARAMETERS
 from uavm_sitl.protocol import frames
 from uavm_sitl.protocol.mission_items import (
+    AMSL_FRAMES,
+    ANY_FRAME,
+    FRAMES_OF,
+    GLOBAL_FRAMES,
     GLOBAL_XY_SCALE,
     LOCAL_XY_SCALE,
+    MAX_ITEMS,
     MISSION_TYPE_MISSION,
     ItemFields,
     MavCmd,
     MavFrame,
+    is_here,
 )
 
 if TYPE_CHECKING:
@@ -113,28 +119,11 @@ class MavMissionResult(IntEnum):
     OPERATION_CANCELLED = 15
 
 
-#: Items a mission may hold (MAV_MISSION_NO_SPACE beyond).
-MAX_ITEMS = 1000
-INT32_MAX = 2**31 - 1
-INT32_MIN = -(2**31)
 #: |x|, |y|, |z| of an end-effector set-point in {f} beyond this (m) is out of any reach of the arm
 #: (links 1.18 m plus the mount); reachability itself is checked by inverse kinematics when applied.
 EE_MAX_OFFSET_M = 2.0
 _DEFAULT_EE_MAX_PITCH = math.radians(80.0)  # if the set-point module has no MAX_EE_PITCH
 
-GLOBAL_FRAMES = frozenset({MavFrame.GLOBAL, MavFrame.GLOBAL_INT, MavFrame.GLOBAL_RELATIVE_ALT, MavFrame.GLOBAL_RELATIVE_ALT_INT})
-_AMSL_FRAMES = frozenset({MavFrame.GLOBAL, MavFrame.GLOBAL_INT})
-_POSITION_FRAMES = GLOBAL_FRAMES | {MavFrame.LOCAL_NED}
-_ANY_FRAME = _POSITION_FRAMES | {MavFrame.MISSION}
-_FRAMES_OF: dict[int, frozenset[MavFrame]] = {
-    MavCmd.NAV_WAYPOINT: _POSITION_FRAMES,
-    MavCmd.NAV_LOITER_TIME: _POSITION_FRAMES,
-    MavCmd.NAV_LAND: _POSITION_FRAMES,
-    MavCmd.NAV_TAKEOFF: _POSITION_FRAMES,
-    MavCmd.NAV_RETURN_TO_LAUNCH: _ANY_FRAME,
-    MavCmd.DO_CHANGE_SPEED: _ANY_FRAME,
-    MavCmd.UAVM_EE_SETPOINT: frozenset({MavFrame.MISSION}),
-}
 _R = MavMissionResult
 
 
@@ -188,15 +177,15 @@ def xy_scale(frame: int, command: int) -> float:
 def parse_item(item: MissionItem, home: Home) -> MissionItem:
     """``item`` with its derived fields, or :class:`MissionRejected` naming the first bad field."""
     seq = item.seq
-    if item.frame not in _ANY_FRAME:
+    if item.frame not in ANY_FRAME:
         raise MissionRejected(_R.UNSUPPORTED_FRAME, seq, f"frame {item.frame} not supported")
     try:
         command = MavCmd(item.command)
     except ValueError:
         raise MissionRejected(_R.UNSUPPORTED, seq, f"command {item.command} not supported") from None
     frame = MavFrame(item.frame)
-    if frame not in _FRAMES_OF[command]:
-        allowed = ", ".join(f.name for f in sorted(_FRAMES_OF[command]))
+    if frame not in FRAMES_OF[command]:
+        allowed = ", ".join(f.name for f in sorted(FRAMES_OF[command]))
         raise MissionRejected(_R.UNSUPPORTED_FRAME, seq, f"{command.name} needs frame {allowed}, got {frame.name}")
     if item.mission_type != MISSION_TYPE_MISSION:
         raise MissionRejected(_R.INVALID, seq, f"mission_type {item.mission_type} is not MISSION (0)")
@@ -212,7 +201,7 @@ def _waypoint(item: MissionItem, frame: MavFrame, home: Home) -> MissionItem:
 
 def _loiter_time(item: MissionItem, frame: MavFrame, home: Home) -> MissionItem:
     hold = _optional_nonnegative(item, 1, "loiter time")
-    if _is_here(item, frame):
+    if is_here(item.x, item.y, frame):
         up = _altitude(item, frame, home)
         _check_box(item, 0.0, 0.0, up)
         return replace(item, up=up, here=True, yaw=_yaw(item), hold_s=hold)
@@ -222,7 +211,7 @@ def _loiter_time(item: MissionItem, frame: MavFrame, home: Home) -> MissionItem:
 
 def _land(item: MissionItem, frame: MavFrame, home: Home) -> MissionItem:
     yaw = _yaw(item)
-    if _is_here(item, frame):
+    if is_here(item.x, item.y, frame):
         return replace(item, here=True, yaw=yaw)
     east, north = _horizontal(item, frame, home)
     _check_box(item, east, north, 0.0)
@@ -309,13 +298,6 @@ def _yaw(item: MissionItem) -> float:
     return frames.yaw_enu_from_ned(math.radians(value))
 
 
-def _is_here(item: MissionItem, frame: MavFrame) -> bool:
-    """x/y say "the current position": INT32_MAX, or 0/0 in a global frame."""
-    if item.x == INT32_MAX and item.y == INT32_MAX:
-        return True
-    return frame in GLOBAL_FRAMES and item.x == 0 and item.y == 0
-
-
 def _horizontal(item: MissionItem, frame: MavFrame, home: Home) -> tuple[float, float]:
     """(east, north) in m rel. home of x/y."""
     if frame == MavFrame.LOCAL_NED:
@@ -336,7 +318,7 @@ def _altitude(item: MissionItem, frame: MavFrame, home: Home) -> float:
         raise MissionRejected(_R.INVALID_PARAM7, item.seq, f"altitude {z!r} is not finite")
     if frame == MavFrame.LOCAL_NED:
         return -float(z)
-    return float(z) - home.alt_amsl_m if frame in _AMSL_FRAMES else float(z)
+    return float(z) - home.alt_amsl_m if frame in AMSL_FRAMES else float(z)
 
 
 def _position(item: MissionItem, frame: MavFrame, home: Home) -> tuple[float, float, float]:

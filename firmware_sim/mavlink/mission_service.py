@@ -45,9 +45,6 @@ from typing import Any
 
 from firmware_sim.flight.mission import (
     EMPTY_MISSION,
-    INT32_MAX,
-    INT32_MIN,
-    MAX_ITEMS,
     MISSION_TYPE_MISSION,
     MavCmd,
     MavMissionResult,
@@ -62,6 +59,7 @@ from firmware_sim.mavlink.home import Home
 from firmware_sim.mavlink.link import MavlinkLink
 from uavm_sitl.errors import ProtocolError
 from uavm_sitl.params import PARAMETERS
+from uavm_sitl.protocol.mission_items import INT32_MAX, INT32_MIN, MAX_ITEMS
 
 MISSION_TYPE_FENCE = 1
 MISSION_TYPE_RALLY = 2

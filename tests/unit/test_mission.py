@@ -9,8 +9,6 @@ import pytest
 
 from firmware_sim.flight.mission import (
     EMPTY_MISSION,
-    INT32_MAX,
-    MAX_ITEMS,
     EndEffector,
     FlyTo,
     Hold,
@@ -33,7 +31,12 @@ from firmware_sim.flight.mission import (
 from firmware_sim.mavlink.home import Home
 from uavm_sitl.errors import ProtocolError
 from uavm_sitl.protocol.dialect import load_dialect
-from uavm_sitl.protocol.mission_items import ItemFields, same_on_the_wire
+from uavm_sitl.protocol.mission_items import (
+    INT32_MAX,
+    MAX_ITEMS,
+    ItemFields,
+    same_on_the_wire,
+)
 
 HOME = Home()
 R = MavMissionResult

@@ -559,11 +559,11 @@ def test_to_mission_items_needs_home_for_global_frames() -> None:
 
 
 # --- the format agrees with the vehicle ----------------------------------------------------------
+# (the item limit, the frames of each command and the "here" rule are one declaration both use:
+# uavm_sitl.protocol.mission_items)
 def test_constants_agree_with_the_vehicle() -> None:
     assert {c.name: c.value for c in MavCmd} == {c.name: c.value for c in vehicle_mission.MavCmd}
     assert {f.name: f.value for f in MavFrame} == {f.name: f.value for f in vehicle_mission.MavFrame}
-    assert mf._FRAMES_OF == vehicle_mission._FRAMES_OF
-    assert mf.MAX_ITEMS == vehicle_mission.MAX_ITEMS and mf.INT32_MAX == vehicle_mission.INT32_MAX
     assert (mf.MAX_HORIZONTAL_M, mf.MAX_UP_M) == (vehicle_setpoint.MAX_HORIZONTAL_M, vehicle_setpoint.MAX_UP_M)
     defs = mf.SCHEMA["$defs"]
     assert defs["ee_m"]["maximum"] == vehicle_mission.EE_MAX_OFFSET_M

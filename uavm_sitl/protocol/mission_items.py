@@ -19,6 +19,10 @@ Interface
   sets, dicts).
 - :class:`MavFrame`, :class:`MavCmd`; :data:`LOCAL_XY_SCALE`, :data:`GLOBAL_XY_SCALE`;
   :data:`MISSION_TYPE_MISSION`.
+- The rules both sides apply: :data:`MAX_ITEMS`, :data:`FRAMES_OF` (the frames each
+  command's item may use, from :data:`GLOBAL_FRAMES`, :data:`AMSL_FRAMES`,
+  :data:`POSITION_FRAMES`, :data:`ANY_FRAME`), and "here": :func:`is_here` (the x/y
+  that mean "where the vehicle is") and :func:`here_xy` (what a plan writes for it).
 """
 
 from __future__ import annotations
@@ -58,6 +62,39 @@ class MavCmd(IntEnum):
     NAV_TAKEOFF = 22
     DO_CHANGE_SPEED = 178
     UAVM_EE_SETPOINT = 56000
+
+
+#: Items a mission may hold (MAV_MISSION_NO_SPACE beyond).
+MAX_ITEMS = 1000
+INT32_MAX = 2**31 - 1
+INT32_MIN = -(2**31)
+GLOBAL_FRAMES = frozenset({MavFrame.GLOBAL, MavFrame.GLOBAL_INT, MavFrame.GLOBAL_RELATIVE_ALT, MavFrame.GLOBAL_RELATIVE_ALT_INT})
+#: Global frames whose z is altitude above mean sea level (the others: above home).
+AMSL_FRAMES = frozenset({MavFrame.GLOBAL, MavFrame.GLOBAL_INT})
+POSITION_FRAMES = GLOBAL_FRAMES | {MavFrame.LOCAL_NED}
+ANY_FRAME = POSITION_FRAMES | {MavFrame.MISSION}
+#: The frames each command's item may use (the vehicle refuses the others with MAV_MISSION_UNSUPPORTED_FRAME).
+FRAMES_OF: dict[MavCmd, frozenset[MavFrame]] = {
+    MavCmd.NAV_WAYPOINT: POSITION_FRAMES,
+    MavCmd.NAV_LOITER_TIME: POSITION_FRAMES,
+    MavCmd.NAV_LAND: POSITION_FRAMES,
+    MavCmd.NAV_TAKEOFF: POSITION_FRAMES,
+    MavCmd.NAV_RETURN_TO_LAUNCH: ANY_FRAME,
+    MavCmd.DO_CHANGE_SPEED: ANY_FRAME,
+    MavCmd.UAVM_EE_SETPOINT: frozenset({MavFrame.MISSION}),
+}
+
+
+def is_here(x: int, y: int, frame: int) -> bool:
+    """x/y that say "where the vehicle is": INT32_MAX in both, or 0/0 in a global frame (PX4's rule)."""
+    if x == INT32_MAX and y == INT32_MAX:
+        return True
+    return frame in GLOBAL_FRAMES and x == 0 and y == 0
+
+
+def here_xy(frame: int) -> tuple[int, int]:
+    """The x/y a plan writes for "where the vehicle is" in ``frame`` (:func:`is_here` of it holds)."""
+    return (INT32_MAX, INT32_MAX) if frame not in GLOBAL_FRAMES else (0, 0)
 
 
 _FLOAT_FIELDS = frozenset({"param1", "param2", "param3", "param4", "z"})

@@ -13,9 +13,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from uavm_sitl.protocol.mission_items import (
+    FRAMES_OF,
+    GLOBAL_FRAMES,
+    INT32_MAX,
     ItemFields,
     MavCmd,
     MavFrame,
+    here_xy,
+    is_here,
     same_on_the_wire,
 )
 
@@ -96,3 +101,23 @@ def test_same_on_the_wire_is_what_pymavlink_sends(dialect: ModuleType, item: Ite
     assert same_on_the_wire(ItemFields.from_message(_through_pymavlink(dialect, back)), back)
     float32_exact = all(struct.unpack("<f", struct.pack("<f", v))[0] == v for v in item.raw if isinstance(v, float))  # NaN: never
     assert (back == item) == float32_exact  # by value, only what the wire keeps exactly comes back equal
+
+
+# --- the rules both sides apply -----------------------------------------------------------------
+@pytest.mark.parametrize("frame", list(MavFrame))
+def test_here_written_by_a_plan_reads_as_here_in_its_frame(frame: MavFrame) -> None:
+    assert is_here(*here_xy(frame), frame)
+    assert is_here(INT32_MAX, INT32_MAX, frame)  # PX4's "current position" in any frame
+    assert not is_here(INT32_MAX, 0, frame) and not is_here(0, INT32_MAX, frame)
+
+
+def test_zero_is_here_only_in_a_global_frame() -> None:
+    # 0/0 degE7 is in the Gulf of Guinea (PX4 reads it as "here"); 0/0 in LOCAL_NED is home, a real position
+    assert all(is_here(0, 0, frame) for frame in GLOBAL_FRAMES)
+    assert not is_here(0, 0, MavFrame.LOCAL_NED) and not is_here(0, 0, MavFrame.MISSION)
+
+
+def test_every_command_has_its_frames_and_only_the_end_effector_item_is_frameless() -> None:
+    assert set(FRAMES_OF) == set(MavCmd)
+    assert FRAMES_OF[MavCmd.UAVM_EE_SETPOINT] == {MavFrame.MISSION}
+    assert all(MavFrame.LOCAL_NED in frames for cmd, frames in FRAMES_OF.items() if cmd != MavCmd.UAVM_EE_SETPOINT)
