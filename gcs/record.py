@@ -43,6 +43,11 @@ seconds per simulated second when the vehicle batches its Zenoh samples (``--spe
 zenoh subscriber costs 0.16); files grow by about 15 MB (MCAP) and 0.8 MB (tlog) per
 simulated minute. The vehicle's Zenoh publishers block rather than drop, so a
 recorder that cannot keep up slows the simulation down instead of losing samples.
+Memory stays flat over a long recording (about 100 MiB resident): at most
+:data:`INBOX_LIMIT` items wait for the writer (:class:`Inbox`), the MCAP summary's
+chunk index grows by ~1 MiB per simulated hour at ``--speed max``
+(:mod:`gcs.mcap_index`), and the C heap freed by the writer and the link threads
+goes back to the OS after each flush (:func:`release_free_memory`).
 
 ``uavm-gcs report RECORDING --out DIR``: :mod:`gcs.report`.
 """
@@ -51,6 +56,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import ctypes
 import json
 import math
 import queue
@@ -59,7 +65,7 @@ import socket
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
@@ -83,10 +89,17 @@ DEFAULT_FLUSH_S = 1.0
 DEFAULT_EXIT_SILENCE_S = 2.0
 #: After --duration is reached, wait this long (wall) for the Zenoh samples of the recorded span.
 ZENOH_CATCH_UP_S = 1.0
-#: Zenoh samples waiting to be written before the subscriber holds the vehicle back (its puts block).
-INBOX_LIMIT = 200_000
+#: Items waiting to be written before the Zenoh subscriber holds the vehicle back (its puts block):
+#: ~1 MiB of samples, 0.2 s of wall time at --speed max (see :class:`Inbox`).
+INBOX_LIMIT = 2_000
+#: The writer takes this many items at a time (its memory comes on top of the inbox's).
+TAKE_ITEMS = 256
+#: Items written between two looks at the flush timer and the stops during a long backlog.
+BURST_ITEMS = 5_000
+#: An idle writer is woken once this many items are queued ...
+WAKE_ITEMS = 64
+POLL_S = 0.01  # ... or after this long (wall s), for the flush timer and the stops
 ZENOH_RETRY_S = 2.0
-POLL_S = 0.01  # the writer looks for new items this often when idle (wall s)
 UDP_RECEIVE_BUFFER = 8 << 20  # bytes: room for seconds of telemetry at --speed max while the writer is busy
 RECORDER_SYSID, RECORDER_COMPID = 255, 190
 MAV_AUTOPILOT_INVALID, MAV_TYPE_GCS, MAV_MODE_FLAG_SAFETY_ARMED = 8, 6, 128
@@ -195,36 +208,95 @@ def options_from_args(args: argparse.Namespace, dialect: Any) -> RecordOptions:
 
 
 # --- threads that feed the writer ----------------------------------------------------------
-class _Inbox:
-    """What the link threads hand to the writing thread, in arrival order.
+class Inbox:
+    """What the link threads hand to the writing thread, in arrival order, with the Zenoh part bounded.
 
-    A deque (appends and pops are atomic) that the writer polls every
-    :data:`POLL_S`: at 1 kHz of single-sample puts, waking the writer per item
-    would cost more than writing the items.
+    The writer falls behind now and then (another process takes the CPU, a full
+    garbage collection, a chunk compressed): whatever waits here then is memory
+    that CPython keeps for the rest of the run (its small-object arenas are
+    freed only when empty; a sample's item is ~540 bytes, and one backlog of
+    10,500 items in the one-hour soak left the arenas 2 MiB larger for good), so
+    the largest backlog yet sets the recorder's size. Hence a Zenoh callback waits
+    (:meth:`put_zenoh`) while ``limit`` items are queued: the vehicle's reliable
+    BLOCK publishers then wait for the recorder, which slows the simulation
+    instead of losing samples. MAVLink arrives over UDP and cannot be held back
+    (the socket would drop it), so :meth:`put` never waits; it is a small
+    share of the items (~1 in 10 at ``--speed max``).
+
+    The writer takes batches (:meth:`take`) and, when there is nothing, waits
+    (:meth:`wait`) until ``wake_items`` are queued or ``timeout_s`` passed:
+    at 1 kHz of single-sample puts, waking the writer per item would cost more
+    than writing the items. After :meth:`close` nothing waits any more.
     """
 
-    def __init__(self) -> None:
-        self.items: collections.deque[tuple[Any, ...]] = collections.deque()
-        self.closing = threading.Event()
-        self.put = self.items.append
+    def __init__(self, limit: int = INBOX_LIMIT, wake_items: int = WAKE_ITEMS) -> None:
+        if not 1 <= wake_items <= limit:
+            raise ValueError(f"need 1 <= wake_items <= limit, got {wake_items} and {limit}")
+        self.limit, self.wake_items = limit, wake_items
+        self._items: collections.deque[tuple[Any, ...]] = collections.deque()
+        self._lock = threading.Lock()
+        self._not_full = threading.Condition(self._lock)  # a Zenoh callback waits on it
+        self._ready = threading.Condition(self._lock)  # the writer waits on it
+        self._writer_waiting = False
+        self.producers_waiting = 0  # Zenoh callbacks held back right now
+        self.closed = False
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def put(self, item: tuple[Any, ...]) -> None:
+        """Queue ``item`` now (MAVLink, notes): never waits."""
+        with self._lock:
+            self._append(item)
 
     def put_zenoh(self, item: tuple[Any, ...]) -> None:
-        # back-pressure instead of loss: the vehicle's reliable BLOCK publishers wait for us
-        while len(self.items) > INBOX_LIMIT and not self.closing.is_set():
-            time.sleep(0.002)
-        self.items.append(item)
+        """Queue ``item`` once fewer than ``limit`` are queued (or the inbox is closed)."""
+        with self._lock:
+            while len(self._items) >= self.limit and not self.closed:
+                self.producers_waiting += 1
+                try:
+                    self._not_full.wait()
+                finally:
+                    self.producers_waiting -= 1
+            self._append(item)
 
-    def take(self) -> Iterator[tuple[Any, ...]]:
-        """The items queued now, oldest first."""
-        pop = self.items.popleft
-        for _ in range(len(self.items)):
-            yield pop()
+    def _append(self, item: tuple[Any, ...]) -> None:  # with the lock held
+        self._items.append(item)
+        if self._writer_waiting and len(self._items) >= self.wake_items:
+            self._ready.notify()
+
+    def take(self, max_items: int) -> list[tuple[Any, ...]]:
+        """Up to ``max_items`` of the oldest items (none: an empty list), making room for waiting callbacks."""
+        with self._lock:
+            pop = self._items.popleft
+            batch = [pop() for _ in range(min(max_items, len(self._items)))]
+            if batch and self.producers_waiting:
+                self._not_full.notify_all()
+        return batch
+
+    def wait(self, timeout_s: float) -> None:
+        """Return once ``wake_items`` are queued, the inbox is closed, or after ``timeout_s`` (wall s)."""
+        with self._lock:
+            if len(self._items) >= self.wake_items or self.closed:
+                return
+            self._writer_waiting = True
+            try:
+                self._ready.wait(timeout_s)
+            finally:
+                self._writer_waiting = False
+
+    def close(self) -> None:
+        """From now on nothing waits: held-back callbacks queue their items, and so does every later put."""
+        with self._lock:
+            self.closed = True
+            self._not_full.notify_all()
+            self._ready.notify_all()
 
 
 class MavlinkReader(threading.Thread):
     """Receives every MAVLink message on the connection; sends what :meth:`send` queued (the link's only user)."""
 
-    def __init__(self, conn: Any, inbox: _Inbox) -> None:
+    def __init__(self, conn: Any, inbox: Inbox) -> None:
         super().__init__(name="uavm-record-mavlink", daemon=True)
         self.conn, self.inbox = conn, inbox
         self.stopping = threading.Event()
@@ -264,7 +336,7 @@ class ZenohFeed:
     writer can tell a renewed subscription's samples from the old ones.
     """
 
-    def __init__(self, inbox: _Inbox, credentials: Any = None) -> None:
+    def __init__(self, inbox: Inbox, credentials: Any = None) -> None:
         self.inbox = inbox
         self._credentials = credentials  # --zenoh-auth, or None
         self.generation = 0
@@ -367,7 +439,7 @@ class Recorder:
 
     def __init__(self, options: RecordOptions, conn: Any, writer: RecordingWriter, out: Callable[[str], None]) -> None:
         self.options, self.conn, self.writer, self.say = options, conn, writer, out
-        self.inbox = _Inbox()
+        self.inbox = Inbox()
         self.reader = MavlinkReader(conn, self.inbox)
         self.zenoh = ZenohFeed(self.inbox, options.zenoh_credentials)
         self.timeline = Timeline()
@@ -416,7 +488,7 @@ class Recorder:
         if v.sysid is None or v.lost or self._silent_s(now) < LINK_LOSS_S:
             return
         v.lost, v.losses = True, v.losses + 1
-        self.writer.flush()  # everything up to the loss is on disk now, whatever happens next
+        self._flush()  # everything up to the loss is on disk now, whatever happens next
         print(f"uavm-gcs record: lost the vehicle: no MAVLink for {LINK_LOSS_S:g} s of wall time;"
               " the recording so far is flushed, still recording", file=sys.stderr, flush=True)  # fmt: skip
 
@@ -439,34 +511,63 @@ class Recorder:
         last_flush = started
         try:
             while self.stop_reason is None:
-                handled = 0
-                for item in self.inbox.take():
-                    self._handle(item)
-                    handled += 1
-                    if handled >= 5000:  # keep flushing and checking the stops during a long burst
-                        break
-                if not handled:
-                    time.sleep(POLL_S)
+                if not self._write_some(BURST_ITEMS):  # then flush and check the stops, also during a backlog
+                    self.inbox.wait(POLL_S)
                 now = time.monotonic()
                 if self.vehicle.sysid is None and now - started > self.options.timeout_s:
                     raise NoVehicle(
                         f"no vehicle heartbeat on {self.options.connect} within {self.options.timeout_s:g} s"
                     )
                 if now - last_flush >= self.options.flush_s:
-                    self.writer.flush()
+                    self._flush()
                     last_flush = now
                 self._check_stops(now)
+            self._catch_up_zenoh()
         finally:
-            self.inbox.closing.set()
+            self.inbox.close()
             self.zenoh.close()
             self.reader.stop()
             self._drain()
         return self.summary()
 
+    def _write_some(self, max_items: int) -> int:
+        """Write up to about ``max_items`` of the inbox (whole batches); how many were written."""
+        handled = 0
+        while handled < max_items and (batch := self.inbox.take(TAKE_ITEMS)):
+            for item in batch:
+                self._handle(item)
+            handled += len(batch)
+        return handled
+
+    def _catch_up_zenoh(self) -> None:
+        """After a stop, the Zenoh samples up to the latest MAVLink time, within ZENOH_CATCH_UP_S of wall time.
+
+        A writer that is behind holds the Zenoh span it has not written upstream
+        (:class:`Inbox` takes only INBOX_LIMIT items; the rest waits in zenoh, the
+        vehicle held back), and closing the subscription would drop it. So: write
+        what was received before the stop (MAVLink included), make its latest
+        MAVLink time the stop (as --duration does: what comes later is not
+        written), and wait for the Zenoh samples up to it. Nothing is awaited from
+        a vehicle silent that long already; --duration has caught up before it stops.
+        """
+        if self._stop_at is not None or self._silent_s(time.monotonic()) >= ZENOH_CATCH_UP_S:
+            return
+        self._write_some(len(self.inbox))
+        self._stop_at = (self.clock.run, self.clock.latest_ms or 0)
+        deadline = time.monotonic() + ZENOH_CATCH_UP_S
+        while not self._zenoh_caught_up() and time.monotonic() < deadline:
+            if not self._write_some(TAKE_ITEMS):
+                self.inbox.wait(POLL_S)
+
+    def _flush(self) -> None:
+        """Both files to the OS, and with them the memory their chunk and the backlog freed (:func:`release_free_memory`)."""
+        self.writer.flush()
+        release_free_memory()
+
     def _drain(self) -> None:
         """Write what was received before the links closed."""
-        for item in self.inbox.take():
-            self._handle(item)
+        while self._write_some(TAKE_ITEMS):
+            pass
 
     def _handle(self, item: tuple[Any, ...]) -> None:
         kind = item[0]
@@ -622,6 +723,39 @@ def summary_line(summary: dict[str, Any]) -> str:
         f"{summary['mavlink_messages']} MAVLink messages ({summary['mavlink_types']} types) -> {summary['tlog']}; "
         f"{zenoh_text} -> {summary['mcap']}"
     )
+
+
+# --- memory ------------------------------------------------------------------------------
+def _load_malloc_trim() -> Callable[[int], int] | None:
+    """glibc's ``malloc_trim``, or None where the C library has none (musl, macOS)."""
+    try:
+        trim = ctypes.CDLL(None).malloc_trim
+    except (AttributeError, OSError, TypeError):
+        return None
+    trim.argtypes, trim.restype = [ctypes.c_size_t], ctypes.c_int
+    return trim
+
+
+_MALLOC_TRIM = _load_malloc_trim()
+
+
+def release_free_memory() -> bool:
+    """Give the pages of freed C heap memory back to the OS (glibc ``malloc_trim(0)``); False if there is no such call.
+
+    glibc returns freed memory only from the top of a heap; what is freed below
+    a live block stays resident, in the main heap and in each thread's arena.
+    The recorder frees several MiB a second in transient blocks (each 1 MiB
+    MCAP chunk, its zstd context and compressed copy; the Zenoh and MAVLink
+    threads' receive buffers), so the resident size kept creeping up to the
+    largest such peak yet: +3.3 MiB an hour in the one-hour soak, in blocks glibc
+    held free. Called after every flush (once a second of wall time by default,
+    ``--flush``); a call takes about 0.3 ms. CPython's own small-object arenas
+    (what the Zenoh samples use) are not affected; :class:`Inbox` bounds those.
+    """
+    if _MALLOC_TRIM is None:
+        return False
+    _MALLOC_TRIM(0)
+    return True
 
 
 # --- entry point ---------------------------------------------------------------------------

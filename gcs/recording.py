@@ -82,6 +82,7 @@ from pathlib import Path
 from typing import IO, Any, NamedTuple
 
 from gcs.json_values import finite_json
+from gcs.mcap_index import compact_chunk_index
 from uavm_sitl.errors import UavmError
 from uavm_sitl.protocol.zenoh_schema import (
     CommandWrenchSample,
@@ -99,9 +100,10 @@ RUN_GAP_NS = 1_000_000_000
 #: Gaps in a key's sequence numbers this soon after joining are zenoh settling the subscription (see SeqTracker).
 JOIN_SETTLE_SAMPLES = 100
 #: MCAP chunk size (bytes, uncompressed); chunks are also closed by every :meth:`RecordingWriter.flush`.
-#: The writer keeps one index entry per chunk for the summary (about 1.6 kB each: 5 MiB
-#: for an hour at --speed max). Larger chunks shrink that but hold more in the chunk
-#: buffer at any moment (8 MiB chunks: an 8 MiB swing of the recorder's memory).
+#: The summary needs one chunk index record per chunk, kept until the file closes; held
+#: serialized (:mod:`gcs.mcap_index`) that is ~270 bytes a chunk, ~1 MiB for an hour at
+#: --speed max (~3,500 chunks; ~6 MiB as mcap's objects). Larger chunks would hold more in
+#: the chunk buffer at any moment (8 MiB chunks: an 8 MiB swing of the recorder's memory).
 CHUNK_SIZE = 1 << 20
 TLOG_TIMESTAMP = struct.Struct(">Q")  # us since the Unix epoch, big-endian (pymavlink's tlog)
 LIBRARY = "uavm-gcs record"
@@ -434,6 +436,7 @@ class RecordingWriter:
             self._mcap_file.close()
             raise
         self._writer = Writer(self._mcap_file, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD)
+        compact_chunk_index(self._writer)  # the summary's chunk index as bytes: ~270 B a chunk, not ~1.6 kB
         self._writer.start(profile="", library=LIBRARY)
         self._writer.add_metadata(META_RECORDING, {"format": FORMAT, **metadata})
         self._channels: dict[str, int] = {}
