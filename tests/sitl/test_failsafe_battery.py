@@ -148,7 +148,7 @@ def _stream(sim: Sim, ned: tuple[float, float, float], sim_seconds: float) -> No
 
 
 def test_offboard_loss_clears_when_setpoints_come_back() -> None:
-    sim = start_sim("--set", "COM_OF_LOSS_T=0.5", "--set", "COM_OBL_ACT=1")
+    sim = start_sim("--set", "COM_OF_LOSS_T=0.5", "--set", "COM_OBL_ACT=1", speed="2")  # set-points streamed from this process: 0.5 s is 0.25 s of wall time
     try:
         _stream(sim, (0.0, 0.0, -3.0), 0.2)
         assert sim.command_long(M.MAV_CMD_DO_SET_MODE, 1, 6).result == M.MAV_RESULT_ACCEPTED

@@ -48,7 +48,7 @@ def _stream_offboard(sim: Sim, ned: tuple[float, float, float], sim_seconds: flo
 
 
 def test_offboard_follows_setpoints_and_holds_when_they_stop() -> None:
-    sim = start_sim("--set", "COM_OF_LOSS_T=0.5")
+    sim = start_sim("--set", "COM_OF_LOSS_T=0.5", speed="2")  # set-points streamed from this process: 0.5 s is 0.25 s of wall time
     try:
         assert sim.command_long(M.MAV_CMD_DO_SET_MODE, 1, 6).result == M.MAV_RESULT_DENIED  # no stream yet
         assert any("offboard refused" in t for t in sim.texts())
