@@ -69,8 +69,8 @@ class Sim:
             msg = self._queued.popleft()
         else:
             msg = self.mav.recv_match(blocking=wall_timeout > 0, timeout=wall_timeout if wall_timeout > 0 else None)
-        if msg is not None and hasattr(msg, "time_boot_ms") and msg.get_srcSystem() == self.sysid:
-            self.sim_ms = max(self.sim_ms, int(msg.time_boot_ms))
+        if msg is not None and (ms := self._vehicle_ms(msg)) is not None:
+            self.sim_ms = max(self.sim_ms, ms)
         if msg is not None and msg.get_type() == "STATUSTEXT":
             self.seen.append(msg)
             self.seen_ms.append(self.sim_ms)
@@ -83,18 +83,21 @@ class Sim:
         0.2 s of wall time finds a second of simulation time queued. A wait whose window
         started at the oldest queued message would run out before it reached a reply
         queued behind that backlog, so waits start their window here. The messages read
-        are kept, in order, for :meth:`recv`.
+        are kept, in order, for :meth:`recv`, with those an earlier wait read ahead.
         """
-        newest: int | None = None
         deadline = time.monotonic() + 1.0  # a vehicle outpacing the reads ends this, as it did before
         while time.monotonic() < deadline:
             msg = self.mav.recv_match(blocking=False)
             if msg is None:
                 break
             self._queued.append(msg)
-            if hasattr(msg, "time_boot_ms") and msg.get_srcSystem() == self.sysid:
-                newest = max(newest or 0, int(msg.time_boot_ms))
-        return newest
+        return max((ms for m in self._queued if (ms := self._vehicle_ms(m)) is not None), default=None)
+
+    def _vehicle_ms(self, msg: Any) -> int | None:
+        """``time_boot_ms`` of a message of this vehicle that has one (the test's clock); else None."""
+        if hasattr(msg, "time_boot_ms") and msg.get_srcSystem() == self.sysid:
+            return int(msg.time_boot_ms)
+        return None
 
     def drain(self) -> None:
         """Read every message already waiting (STATUSTEXTs into :attr:`seen`, the clock to the newest)."""

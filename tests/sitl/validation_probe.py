@@ -112,8 +112,7 @@ class Probe:
     def wait(self, kind: str, sim_seconds: float = 1.0, cond: Any = lambda m: True, others: list[Any] | None = None) -> Any:
         """The next ``kind`` from the vehicle (its system id) satisfying ``cond`` (``others``: what came before it)."""
         sysid = self.sim.sysid
-        msg = self.sim.wait_for(kind, sim_seconds, lambda m: m.get_srcSystem() == sysid and cond(m), others)
-        return msg
+        return self.sim.wait_for(kind, sim_seconds, lambda m: m.get_srcSystem() == sysid and cond(m), others)
 
     def wait_collecting(self, kind: str, cond: Any, sim_seconds: float = 1.0) -> tuple[Any, list[Any]]:
         """The next ``kind`` from the vehicle satisfying ``cond``, and every other message of the vehicle before it."""
