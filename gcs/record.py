@@ -43,7 +43,8 @@ seconds per simulated second when the vehicle batches its Zenoh samples (``--spe
 zenoh subscriber costs 0.16); files grow by about 15 MB (MCAP) and 0.8 MB (tlog) per
 simulated minute. The vehicle's Zenoh publishers block rather than drop, so a
 recorder that cannot keep up slows the simulation down instead of losing samples.
-Memory stays flat over a long recording (about 100 MiB resident): at most
+Memory is bounded over a long recording (about 100 MiB resident; +0.7 to +5.7 % over
+one-hour soaks at ``--speed max``, see the README): at most
 :data:`INBOX_LIMIT` items wait for the writer (:class:`Inbox`), the MCAP summary's
 chunk index grows by ~1 MiB per simulated hour at ``--speed max``
 (:mod:`gcs.mcap_index`), and the C heap freed by the writer and the link threads

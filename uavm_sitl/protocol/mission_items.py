@@ -94,7 +94,7 @@ def is_here(x: int, y: int, frame: int) -> bool:
 
 def here_xy(frame: int) -> tuple[int, int]:
     """The x/y a plan writes for "where the vehicle is" in ``frame`` (:func:`is_here` of it holds)."""
-    return (INT32_MAX, INT32_MAX) if frame not in GLOBAL_FRAMES else (0, 0)
+    return (0, 0) if frame in GLOBAL_FRAMES else (INT32_MAX, INT32_MAX)
 
 
 _FLOAT_FIELDS = frozenset({"param1", "param2", "param3", "param4", "z"})
