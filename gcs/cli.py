@@ -27,8 +27,8 @@ from typing import NoReturn
 
 from gcs.endpoints import DEFAULT_CONNECT
 from gcs.errors import VehicleFailed
-from uavm_sitl.errors import UavmError
-from uavm_sitl.zenoh_security import credentials_argument  # --zenoh-auth
+from uavm_sitl.contracts.errors import UavmError
+from uavm_sitl.transport.zenoh_security import credentials_argument  # --zenoh-auth
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 DEFAULT_TIMEOUT_S = 10.0
@@ -51,7 +51,7 @@ def common_options() -> argparse.ArgumentParser:
                         help=f"wall seconds to wait for the vehicle (default {DEFAULT_TIMEOUT_S:g})")
     common.add_argument("--zenoh", metavar="ENDPOINT",
                         help="the vehicle's Zenoh endpoint (default tcp/127.0.0.1:7447+sysid-1)")  # fmt: skip
-    # --- zenoh access control (uavm_sitl.zenoh_security) ---
+    # --- zenoh access control (uavm_sitl.transport.zenoh_security) ---
     common.add_argument("--zenoh-auth", type=credentials_argument, metavar="FILE",
                         help="Zenoh credentials (YAML: user, password) for a vehicle started with --zenoh-auth")  # fmt: skip
     # --- end zenoh access control ---

@@ -141,7 +141,7 @@ def register(subparsers: Any, common: argparse.ArgumentParser) -> None:
 def _register_params(add: Any, common: argparse.ArgumentParser) -> None:
     params = "gcs.commands_params"
     top = add("params", help="parameters over the parameter protocol (list, get, set, save, load)",
-              description="The vehicle's parameters with units, bounds and docs from the registry (uavm_sitl/params.py).")  # fmt: skip
+              description="The vehicle's parameters with units, bounds and docs from the registry (uavm_sitl/contracts/params.py).")  # fmt: skip
     sub = top.add_subparsers(dest="params_command", required=True, metavar="ACTION")
     p = sub.add_parser("list", parents=[common], help="every parameter (or those matching --filter)")
     p.add_argument("--filter", metavar="GLOB", help="names matching this glob, case-insensitive (e.g. 'EE_*')")

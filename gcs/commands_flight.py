@@ -33,7 +33,7 @@ import math
 import time
 from typing import Any
 
-from firmware_sim.mavlink.home import Home
+from uavm_sitl.contracts.geodesy import Home
 from gcs.commands_logic import (
     EeTarget,
     Settle,
@@ -48,7 +48,7 @@ from gcs.commands_logic import (
 from gcs.commands_view import vector
 from gcs.errors import NoVehicle, Refused
 from gcs.link import WARNING_LEVEL, Link, SimClock, first
-from uavm_sitl.errors import UavmError
+from uavm_sitl.contracts.errors import UavmError
 
 #: Simulation seconds for a command's effect to show in telemetry (HEARTBEAT is 1 Hz of simulation time).
 CONFIRM_S = 3.0

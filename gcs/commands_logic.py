@@ -18,7 +18,7 @@ Interface
 - Parameters: :func:`checked_value` (registry validation, "did you mean"), :func:`param_rows`
   (list/filter), :func:`f32_decimal`, :func:`dump_params` (YAML
   ``NAME: value``, the ``firmware-sim --params`` format, read back by
-  :func:`uavm_sitl.params.read_param_file`),
+  :func:`uavm_sitl.contracts.params.read_param_file`),
   :func:`plan_param_load` (what ``params load`` sets, leaves and skips).
 - Missions: :func:`mission_budget_s` (the default ``--sim-timeout`` of ``mission run``),
   :func:`item_label`, :class:`MissionFollower` (finished / failed from MISSION_CURRENT,
@@ -35,11 +35,11 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Literal
 
-from firmware_sim.mavlink.home import Home
+from uavm_sitl.contracts.geodesy import Home
 from gcs import mission_file as mf
-from uavm_sitl.errors import ParameterError, UavmError
-from uavm_sitl.params import PARAMETERS, Param
-from uavm_sitl.protocol.frames import matrix_from_rpy
+from uavm_sitl.contracts.errors import ParameterError, UavmError
+from uavm_sitl.contracts.params import PARAMETERS, Param
+from uavm_sitl.contracts.protocol.frames import matrix_from_rpy
 
 Frame = Literal["enu", "ned"]
 _F32 = struct.Struct("<f")

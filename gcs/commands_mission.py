@@ -46,7 +46,7 @@ from gcs.commands_logic import (
 from gcs.commands_params import get_value, set_checked, write_file
 from gcs.errors import Refused, VehicleFailed
 from gcs.link import Link, SimClock
-from uavm_sitl.errors import UavmError
+from uavm_sitl.contracts.errors import UavmError
 
 MISSION_MODE_ACTIVE = 1  # MISSION_CURRENT.mission_mode: the vehicle is in its mission mode
 MISSION_CURRENT_WAIT_S = 2.5  # simulation seconds (MISSION_CURRENT streams at 1 Hz)

@@ -1,18 +1,18 @@
 """``uavm-gcs params list | get | set | save | load``: the parameter protocol through MAVSDK's param plugin.
 
-Names, units, bounds and docs come from the registry (:mod:`uavm_sitl.params`); MAVSDK
+Names, units, bounds and docs come from the registry (:mod:`uavm_sitl.contracts.params`); MAVSDK
 handles PX4's byte-wise int32 encoding, so a parameter is read and written with the
 plugin call of its registry type (``get_param_int`` / ``get_param_float``).
 
 - ``set NAME VALUE``: validated against the registry before anything is sent (unknown
   name with a "did you mean", wrong type, out of bounds: exit 2), refused locally if the
   parameter is fixed at the vehicle's start (:func:`gcs.mission_file.settable_in_flight`,
-  the vehicle's rule, kept equal to ``firmware_sim.mavlink.live_params`` by a unit test),
+  the vehicle's rule, kept equal to ``firmware_sim.io.mavlink.live_params`` by a unit test),
   then set, read back and reported (old -> new). A refusal by the vehicle is exit 2 with
   its STATUSTEXT reason.
 - ``save FILE``: every parameter as YAML ``NAME: value`` (floats as the shortest decimal of
   their float32), loadable by ``firmware-sim --params FILE`` and by ``params load``.
-- ``load FILE``: the whole file validated first (:func:`uavm_sitl.params.read_param_file`, the
+- ``load FILE``: the whole file validated first (:func:`uavm_sitl.contracts.params.read_param_file`, the
   loader of ``firmware-sim --params``: errors with file, line and reason for bad encoding, YAML,
   tags, names, duplicates, types and bounds; nothing is sent on any error), then the
   parameters settable in flight whose value differs are set and read back. Those fixed at
@@ -41,8 +41,8 @@ from gcs.commands_view import param_lines, param_table
 from gcs.errors import Refused
 from gcs.link import Link
 from gcs.mission_file import settable_in_flight
-from uavm_sitl.errors import UavmError
-from uavm_sitl.params import Param, read_param_file
+from uavm_sitl.contracts.errors import UavmError
+from uavm_sitl.contracts.params import Param, read_param_file
 
 
 async def vehicle_values(link: Link) -> dict[str, float]:

@@ -5,7 +5,7 @@ HOME_POSITION, battery, health (MAVSDK telemetry), UAVM_EE_STATE and MISSION_CUR
 (mavlink_direct with the UAV-M dialect), all collected at once for at most
 :data:`COLLECT_SIM_S` of simulation time (HEARTBEAT, SYS_STATUS and BATTERY_STATUS come at
 1 Hz); what did not arrive is shown as n/a. Zenoh: one ``uavm/<sysid>/passivity`` sample
-(:mod:`uavm_sitl.zenoh_client`) from the vehicle's endpoint (``--zenoh`` or the
+(:mod:`uavm_sitl.transport.zenoh_client`) from the vehicle's endpoint (``--zenoh`` or the
 per-instance default), read on a thread meanwhile; an unreachable Zenoh is reported in
 the output, not an error. Output: a rich table on a terminal, plain text otherwise or
 with ``--plain``, JSON with ``--json``.
@@ -30,7 +30,7 @@ from gcs.commands_view import (
 from gcs.endpoints import vehicle_zenoh_endpoint
 from gcs.errors import VehicleFailed
 from gcs.link import Link, Watch
-from uavm_sitl.errors import UavmError
+from uavm_sitl.contracts.errors import UavmError
 
 #: Simulation seconds to collect telemetry for (the slowest streams are 1 Hz).
 COLLECT_SIM_S = 2.5
@@ -47,8 +47,8 @@ _HEALTH_FLAGS = {
 
 def read_passivity(endpoint: str, system_id: int, credentials: Any = None) -> Passivity:
     """One passivity sample of vehicle ``system_id`` at Zenoh ``endpoint`` (blocking); UavmError if none."""
-    from uavm_sitl.protocol.zenoh_schema import Kind, PassivitySample
-    from uavm_sitl.zenoh_client import TelemetryStream, open_session
+    from uavm_sitl.contracts.protocol.zenoh_schema import Kind, PassivitySample
+    from uavm_sitl.transport.zenoh_client import TelemetryStream, open_session
 
     session = open_session(endpoint, timeout_s=ZENOH_CONNECT_S, credentials=credentials)
     try:

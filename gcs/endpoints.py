@@ -14,7 +14,7 @@ whose :attr:`~Endpoint.via` is the relay's client side. Messages name the user's
 (MAVSDK) or :attr:`Endpoint.pymavlink_url` (pymavlink), which lead to the relay.
 
 Zenoh: a vehicle of system id S listens on ``tcp/127.0.0.1:7447+(S-1)`` unless it
-was started otherwise (:func:`uavm_sitl.ports.zenoh_endpoint`); ``--zenoh
+was started otherwise (:func:`uavm_sitl.transport.ports.zenoh_endpoint`); ``--zenoh
 ENDPOINT`` overrides it.
 """
 
@@ -25,8 +25,8 @@ import re
 from collections.abc import Iterator
 from dataclasses import dataclass
 
-from uavm_sitl.errors import UavmError
-from uavm_sitl.ports import zenoh_endpoint
+from uavm_sitl.contracts.errors import UavmError
+from uavm_sitl.transport.ports import zenoh_endpoint
 
 DEFAULT_CONNECT = "udpin://0.0.0.0:14540"
 _URL = re.compile(r"^(udpin|udpout|tcpout|tcpin)://([^:/\s]*):(\d{1,5})$")

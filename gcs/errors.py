@@ -1,13 +1,13 @@
 """The ground client's errors; ``uavm-gcs`` prints each as one line.
 
-All are :class:`~uavm_sitl.errors.UavmError`, so the CLI's one handler covers them:
+All are :class:`~uavm_sitl.contracts.errors.UavmError`, so the CLI's one handler covers them:
 exit 2, except :class:`VehicleFailed` (exit 1: the command was valid and accepted,
 the vehicle did not do it).
 """
 
 from __future__ import annotations
 
-from uavm_sitl.errors import UavmError
+from uavm_sitl.contracts.errors import UavmError
 
 #: Wall seconds without telemetry from the vehicle after which uavm-gcs calls its link lost.
 LINK_LOSS_S = 3.0

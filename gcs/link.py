@@ -392,7 +392,7 @@ class Link:
     async def dialect(self) -> MavlinkDirectAsync:
         """mavlink_direct with the UAV-M dialect loaded (UAVM_EE_SETPOINT, UAVM_EE_STATE, ...)."""
         if not self._dialect_loaded:
-            from uavm_sitl.protocol.dialect import dialect_xml_text
+            from uavm_sitl.contracts.protocol.dialect import dialect_xml_text
 
             await self.direct.load_custom_xml(dialect_xml_text())  # uavm.xml includes common.xml
             self._dialect_loaded = True

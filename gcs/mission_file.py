@@ -25,12 +25,12 @@ Interface
   precision (x/y 0.1 mm, other fields float32: about 7 significant digits).
 - :func:`dump_mission` ``(plan) -> str``: YAML that :func:`parse_mission` reads back to ``plan``.
 - :class:`ItemFields` (the MISSION_ITEM_INT fields both sides share, from
-  :mod:`uavm_sitl.protocol.mission_items`: ``==`` compares values, its ``same_on_the_wire``
+  :mod:`uavm_sitl.contracts.protocol.mission_items`: ``==`` compares values, its ``same_on_the_wire``
   the float32 wire encoding), :class:`MavCmd`, :class:`MavFrame`, :func:`settable_in_flight`.
 
 Frames (DESIGN.md): the simulator is ENU/FLU inside, MAVLink NED/FRD. UAV positions go
 out in MAV_FRAME_LOCAL_NED (origin home, x north / y east in m * 1e4, z down in m), as
-the vehicle's ``firmware_sim/flight/mission.py`` documents: exact to 0.1 mm, no geodesy,
+the vehicle's ``firmware_sim/core/flight/mission.py`` documents: exact to 0.1 mm, no geodesy,
 and the GCS needs not know the vehicle's ``--home``. ``position_frame="global_relative_alt_int"``
 sends latitude/longitude (degE7, about 1 cm) through ``home`` instead, for autopilots that
 refuse local frames in missions (PX4). End-effector poses travel in {f} (FLU) as the
@@ -52,9 +52,9 @@ from typing import Any, ClassVar, Literal, Protocol
 import jsonschema
 import yaml
 
-from uavm_sitl.errors import ParameterError, UavmError
-from uavm_sitl.params import PARAMETERS, settable_in_flight
-from uavm_sitl.protocol.mission_items import (
+from uavm_sitl.contracts.errors import ParameterError, UavmError
+from uavm_sitl.contracts.params import PARAMETERS, settable_in_flight
+from uavm_sitl.contracts.protocol.mission_items import (
     AMSL_FRAMES,
     FRAMES_OF,
     GLOBAL_FRAMES,
@@ -75,7 +75,7 @@ SpeedValue = float | Literal["default", "keep"]
 PathPart = str | int
 DocPath = tuple[PathPart, ...]
 
-#: The vehicle's set-point box (firmware_sim/flight/setpoint.py): horizontal distance from home, altitude band.
+#: The vehicle's set-point box (firmware_sim/core/flight/setpoint.py): horizontal distance from home, altitude band.
 MAX_HORIZONTAL_M = 1000.0
 MAX_UP_M = 500.0
 _MAX_FILE_BYTES = 1 << 20
@@ -344,7 +344,7 @@ KINDS: Mapping[str, type[Item]] = {**ITEM_TYPES, "goto": Waypoint}
 _FLYING_KINDS = (Waypoint, EndEffector, Hold, Land, ReturnToLaunch)  # need the vehicle in the air
 ParamValues = tuple[tuple[str, float], ...]
 
-# The vehicle's rule (firmware_sim/mavlink/live_params.py; a unit test keeps the two equal).
+# The vehicle's rule (firmware_sim/io/mavlink/live_params.py; a unit test keeps the two equal).
 @dataclass(frozen=True)
 class MissionPlan:
     """A validated mission: items in order (``items[i]`` is mission item seq i) and what the file says around them.
@@ -516,7 +516,7 @@ def _f32_within(value: float, bound: float) -> float:
 
 
 class HomeLike(Protocol):
-    """The vehicle's geodetic home (firmware_sim.mavlink.home.Home satisfies it); only global frames need it."""
+    """The vehicle's geodetic home (uavm_sitl.contracts.geodesy.Home satisfies it); only global frames need it."""
 
     @property
     def alt_amsl_m(self) -> float: ...

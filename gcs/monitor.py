@@ -68,8 +68,8 @@ from gcs.monitor_state import (
     snapshot_dict,
 )
 from gcs.monitor_view import render
-from uavm_sitl.errors import ProtocolError, UavmError
-from uavm_sitl.protocol.zenoh_schema import Kind, key_of
+from uavm_sitl.contracts.errors import ProtocolError, UavmError
+from uavm_sitl.contracts.protocol.zenoh_schema import Kind, key_of
 
 DEFAULT_REFRESH_HZ = 5.0
 REFRESH_RANGE_HZ = (1.0, 20.0)
@@ -141,7 +141,7 @@ class MavlinkFeed:
     def __init__(self, endpoint: Endpoint) -> None:
         from pymavlink import mavutil
 
-        from uavm_sitl.protocol.dialect import install_for_mavutil
+        from uavm_sitl.contracts.protocol.dialect import install_for_mavutil
 
         self.endpoint = endpoint
         try:
@@ -209,7 +209,7 @@ class ZenohFeed:
 
     def __init__(self, *, enabled: bool = True, credentials: Any = None) -> None:
         self.enabled = enabled
-        self._credentials = credentials  # --zenoh-auth (uavm_sitl.zenoh_security.Credentials) or None
+        self._credentials = credentials  # --zenoh-auth (uavm_sitl.transport.zenoh_security.Credentials) or None
         self._lock = threading.Lock()  # guards everything below but the thread
         self._wake = threading.Event()
         self._want: tuple[int, str, object] | None = None
@@ -285,7 +285,7 @@ class ZenohFeed:
     def _connect(self, want: tuple[int, str, object]) -> bool:
         import zenoh
 
-        from uavm_sitl.zenoh_client import open_session
+        from uavm_sitl.transport.zenoh_client import open_session
 
         sysid, endpoint, _ = want
         self._set_status("connecting", endpoint, None)

@@ -20,7 +20,7 @@ Interface:
 - :class:`Snapshot` (and the view dataclasses it nests) and :func:`snapshot_dict`
   (JSON-ready: tuples become lists, NaN/inf become null).
 - :data:`EXPECTED_MAVLINK_HZ` -- the vehicle's default stream rates
-  (``firmware_sim/mavlink/messages.py`` DEFAULT_INTERVALS_US; a unit test keeps them equal).
+  (``firmware_sim/io/mavlink/messages.py`` DEFAULT_INTERVALS_US; a unit test keeps them equal).
 
 Clocks and windows:
 
@@ -50,7 +50,7 @@ Clocks and windows:
 
 Frames: positions and velocities come in NED (LOCAL_POSITION_NED) and are shown
 in NED and ENU (rel. home, the local frame's origin); attitude in MAVLink's
-FRD/NED RPY and in the paper's FLU/ENU RPY (:mod:`uavm_sitl.protocol.frames`);
+FRD/NED RPY and in the paper's FLU/ENU RPY (:mod:`uavm_sitl.contracts.protocol.frames`);
 the end-effector in {f} FLU (as UAVM_EE_STATE carries it); contact forces in
 {g} ENU (UAVM_EE_STATE's NED force is converted, the Zenoh wrench is ENU); eta_m
 in {f} FLU.
@@ -67,13 +67,13 @@ from dataclasses import dataclass
 from typing import Any, Final, NamedTuple
 
 from gcs.json_values import finite_json
-from uavm_sitl.errors import ProtocolError, UnknownModeError
-from uavm_sitl.protocol.frames import enu_from_ned, wrap_pi
-from uavm_sitl.protocol.px4_modes import (
+from uavm_sitl.contracts.errors import ProtocolError, UnknownModeError
+from uavm_sitl.contracts.protocol.frames import enu_from_ned, wrap_pi
+from uavm_sitl.contracts.protocol.px4_modes import (
     MAV_MODE_FLAG_SAFETY_ARMED,
     mode_from_custom_mode,
 )
-from uavm_sitl.protocol.zenoh_schema import (
+from uavm_sitl.contracts.protocol.zenoh_schema import (
     HEADER,
     PASSIVITY_RECORD,
     RECORD,

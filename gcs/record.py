@@ -1,4 +1,4 @@
-"""``uavm-gcs record`` (MAVLink + Zenoh into an MCAP file and a tlog) and ``uavm-gcs report``.
+"""``uavm-gcs record``: MAVLink + Zenoh into an MCAP file and a tlog.
 
 ``uavm-gcs record --out flight.mcap [--duration S] [--until-disarmed] [--until-exit [S]]
 [--rate MSG=HZ ...] [--flush S] [--force] [--json]`` listens on ``--connect`` (default
@@ -50,7 +50,8 @@ chunk index grows by ~1 MiB per simulated hour at ``--speed max``
 (:mod:`gcs.mcap_index`), and the C heap freed by the writer and the link threads
 goes back to the OS after each flush (:func:`release_free_memory`).
 
-``uavm-gcs report RECORDING --out DIR``: :mod:`gcs.report`.
+The report of a recording (figures, metrics.json) needs the vehicle's model, so it is an
+orchestration command: ``uavm-sitl report RECORDING --out DIR``; ``uavm-gcs report`` says so.
 """
 
 from __future__ import annotations
@@ -84,7 +85,7 @@ from gcs.recording import (
     Timeline,
     zenoh_topic,
 )
-from uavm_sitl.errors import UavmError
+from uavm_sitl.contracts.errors import UavmError
 
 DEFAULT_FLUSH_S = 1.0
 DEFAULT_EXIT_SILENCE_S = 2.0
@@ -110,7 +111,7 @@ _MAV, _ZENOH, _NOTE = 0, 1, 2  # kinds of inbox items
 
 
 def register(subparsers: Any, common: argparse.ArgumentParser) -> None:
-    """Add ``record`` and ``report``."""
+    """Add ``record``, and ``report`` as a pointer to ``uavm-sitl report``."""
     p = subparsers.add_parser(
         "record", parents=[common], help="record MAVLink (tlog) and Zenoh (MCAP) until stopped",
         description="Record the vehicle's MAVLink as a tlog and everything (MAVLink + Zenoh) as JSON in an MCAP file "
@@ -129,9 +130,13 @@ def register(subparsers: Any, common: argparse.ArgumentParser) -> None:
                    help=f"flush both files every S s of wall time (default {DEFAULT_FLUSH_S:g})")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print the final summary as JSON")
     p.set_defaults(run=run_record)
-    from gcs import report
+    moved = subparsers.add_parser("report", help="moved: uavm-sitl report RECORDING --out DIR", add_help=False)
+    moved.add_argument("rest", nargs=argparse.REMAINDER)
+    moved.set_defaults(run=_report_moved)
 
-    report.register(subparsers, common)
+
+def _report_moved(args: argparse.Namespace) -> int:
+    raise UavmError("the report of a recording is `uavm-sitl report RECORDING --out DIR` (it needs the vehicle's model)")
 
 
 # --- options ------------------------------------------------------------------------------
@@ -358,7 +363,7 @@ class ZenohFeed:
         return self.generation
 
     def _run(self) -> None:
-        from uavm_sitl.zenoh_client import subscribe
+        from uavm_sitl.transport.zenoh_client import subscribe
 
         warned: set[int] = set()
         while True:
@@ -764,7 +769,7 @@ def open_mavlink(url: str) -> Any:
     """A pymavlink connection on ``url`` with the UAV-M dialect and a large receive buffer; UavmError if it cannot bind."""
     from pymavlink import mavutil
 
-    from uavm_sitl.protocol.dialect import install_for_mavutil
+    from uavm_sitl.contracts.protocol.dialect import install_for_mavutil
 
     mavutil.set_dialect(install_for_mavutil())
     try:
@@ -804,7 +809,7 @@ class _Signals:
 
 def run_record(args: argparse.Namespace) -> int:
     """``uavm-gcs record``: exit 0 once stopped with both files complete; 2 for bad options or no vehicle."""
-    from uavm_sitl.protocol.dialect import load_dialect
+    from uavm_sitl.contracts.protocol.dialect import load_dialect
 
     options = options_from_args(args, load_dialect())
     conn = open_mavlink(options.pymavlink_url)

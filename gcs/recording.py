@@ -10,7 +10,7 @@
   MAVProxy's tlog format). `mavutil.mavlink_connection("flight.tlog")` and
   `mavlogdump.py flight.tlog` read it. The `UAVM_*` messages decode with the
   project's dialect (`mavutil.set_dialect(
-  uavm_sitl.protocol.dialect.install_for_mavutil())` before opening it);
+  uavm_sitl.contracts.protocol.dialect.install_for_mavutil())` before opening it);
   without it (plain `mavlogdump.py`) they show as `UNKNOWN_56001` & co.
 - **`flight.mcap`**: the same MAVLink messages and every Zenoh sample, as
   JSON messages with JSON Schemas (message encoding `json`, schema encoding
@@ -27,7 +27,7 @@ MCAP topics:
 | `uavm/<sysid>/passivity` | control step | `seq`, `step`, `t`, `E_obs_z`, `E_obs_w` (J), `D_z_pc` (N s/m), `D_w_pc` (N m s/rad), `port_energy_th`, `port_energy_uav`, `port_energy_m`, `port_energy_m_spring_damper` (J), `pc_z_active`, `pc_w_active` (bool) |
 
 The Zenoh topics carry the key expressions and fields of
-`uavm_sitl.protocol.zenoh_schema` (see its schema); each topic's JSON Schema
+`uavm_sitl.contracts.protocol.zenoh_schema` (see its schema); each topic's JSON Schema
 gives units and frames in its descriptions.
 
 Times, in nanoseconds:
@@ -83,8 +83,8 @@ from typing import IO, Any, NamedTuple
 
 from gcs.json_values import finite_json
 from gcs.mcap_index import compact_chunk_index
-from uavm_sitl.errors import UavmError
-from uavm_sitl.protocol.zenoh_schema import (
+from uavm_sitl.contracts.errors import UavmError
+from uavm_sitl.contracts.protocol.zenoh_schema import (
     CommandWrenchSample,
     Kind,
     PassivitySample,

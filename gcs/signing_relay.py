@@ -9,7 +9,7 @@ talks to a relay instead of to the vehicle::
 Interface
 ---------
 - :func:`around` -- what ``gcs.cli`` wraps a command in: with ``args.signing_key`` set it
-  loads the key (:func:`firmware_sim.mavlink.signing.load_key`: 64 hex digits or a
+  loads the key (:func:`uavm_sitl.contracts.protocol.signing.load_key`: 64 hex digits or a
   passphrase, the vehicle's format), starts a :class:`SigningRelay` on ``args.connect``
   and routes that URL through it (:func:`gcs.endpoints.relayed`), so MAVSDK (``gcs.link``)
   and pymavlink (``monitor``, ``record``) connect to the relay while every message still
@@ -39,7 +39,7 @@ processes signing as the same system and component at the same time are two stre
 their pids agree mod 256), and one's frames cannot make the other's look replayed.
 
 Inbound (vehicle -> client): frames signed with the key and newer than the last of their
-stream (:class:`firmware_sim.mavlink.signing.SignatureCheck`) pass *unchanged* (MAVSDK 4 and
+stream (:class:`uavm_sitl.contracts.protocol.signing.SignatureCheck`) pass *unchanged* (MAVSDK 4 and
 pymavlink accept signed frames; ``record`` writes them to the tlog as received); unsigned,
 wrongly signed and replayed frames are dropped. The first timestamp of a stream is taken as
 it comes (no freshness window): a vehicle whose clock is off still gets through, and only
@@ -64,7 +64,7 @@ from typing import Self
 
 from pymavlink.generator.mavcrc import x25crc
 
-from firmware_sim.mavlink.signing import (
+from uavm_sitl.contracts.protocol.signing import (
     INCOMPAT_SIGNED,
     SIGNATURE_BLOCK_LEN,
     SignatureCheck,
@@ -73,7 +73,7 @@ from firmware_sim.mavlink.signing import (
 )
 from gcs.endpoints import Endpoint, parse_connect, relayed
 from gcs.errors import NoVehicle
-from uavm_sitl.errors import UavmError
+from uavm_sitl.contracts.errors import UavmError
 
 MAGIC_V1, MAGIC_V2 = 0xFE, 0xFD
 HEADER_V1, HEADER_V2 = 6, 10  # bytes before the payload, magic included
@@ -178,7 +178,7 @@ class SigningClock:
     """Signing timestamps: ``max(now(), last + 1)``, strictly increasing, never behind the clock ``now``.
 
     ``now`` returns 10 us units since 2015-01-01 (default the wall clock,
-    :func:`firmware_sim.mavlink.signing.signing_timestamp`).
+    :func:`uavm_sitl.contracts.protocol.signing.signing_timestamp`).
     """
 
     def __init__(self, now: Callable[[], int] = signing_timestamp, last: int = -1) -> None:
@@ -285,14 +285,14 @@ def crc_extras() -> dict[int, int]:
     """CRC_EXTRA of every message of the UAV-M dialect (common.xml + UAVM_*), by message id.
 
     From pymavlink's precompiled common module and the few messages of ``uavm.xml`` itself
-    (parsed with mavparse): the same table as :func:`uavm_sitl.protocol.dialect.load_dialect`'s
+    (parsed with mavparse): the same table as :func:`uavm_sitl.contracts.protocol.dialect.load_dialect`'s
     (a unit test checks), without importing the 1.8 MB generated module (a second or more
     where no bytecode is cached).
     """
     from pymavlink.dialects.v20 import common
     from pymavlink.generator import mavparse
 
-    from uavm_sitl.protocol.dialect import xml_path
+    from uavm_sitl.contracts.protocol.dialect import xml_path
 
     table = {msg_id: int(cls.crc_extra) for msg_id, cls in common.mavlink_map.items()}
     own = mavparse.MAVXML(str(xml_path()), mavparse.PROTOCOL_2_0)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from firmware_sim.model import X_E_INITIAL, UavmModel, load_model, solve_arm_ik
+from firmware_sim.core.model import X_E_INITIAL, UavmModel, load_model, solve_arm_ik
 
 
 @pytest.fixture(scope="session")

@@ -1,8 +1,8 @@
-"""Regenerate firmware_sim/models/uavm.urdf from the airframe numbers below.
+"""Regenerate firmware_sim/core/models/uavm.urdf from the airframe numbers below.
 
 The URDF is the source of truth at run time; this script records where its
 numbers come from and lets them be changed consistently. Run:
-    python tools/make_urdf.py > firmware_sim/models/uavm.urdf
+    python tools/make_urdf.py > firmware_sim/core/models/uavm.urdf
 """
 
 from __future__ import annotations

@@ -15,10 +15,10 @@ from typing import Any
 
 import numpy as np
 
-from uavm_sitl.params import ParamSet
-from uavm_sitl.report import compute_metrics, plot_scenario
-from uavm_sitl.scenarios import get_scenario
-from uavm_sitl.simulate import RunResult, run_scenario
+from uavm_sitl.contracts.params import ParamSet
+from uavm_sitl.orchestration.report import compute_metrics, plot_scenario
+from uavm_sitl.orchestration.scenarios import get_scenario
+from uavm_sitl.orchestration.simulate import RunResult, run_scenario
 
 
 def run(name: str, figures: Path | None = None, **overrides: float) -> tuple[RunResult, dict[str, Any]]:

@@ -4,7 +4,7 @@
 # home, facing east), then switch it to AUTO.MISSION. No takeoff: the vehicle is already flying.
 #
 # The paper steps the UAV set-point by (10, 10, 10) m at t = 0 and the end-effector set-point
-# x_e^des from (0.3, 0, -0.75) to (-0.5, 0, -0.75) m at t = 15 s (uavm_sitl/scenarios.py).
+# x_e^des from (0.3, 0, -0.75) to (-0.5, 0, -0.75) m at t = 15 s (uavm_sitl/orchestration/scenarios.py).
 # A mission moves on when an item completes, not at a clock time: the UAV arrives within
 # NAV_ACC_RAD (0.3 m) about 12 s after the step, so holding 3 s there puts the end-effector
 # step at about 15 s; the end-effector item then holds the rest of the 50 s run.

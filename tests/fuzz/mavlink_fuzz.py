@@ -1,6 +1,6 @@
 """MAVLink fuzz campaign against a real ``firmware-sim --speed max`` (issue 5, item 1).
 
-``run_campaign(frames, seed)`` starts the vehicle (:func:`uavm_sitl.testing.running_vehicle`,
+``run_campaign(frames, seed)`` starts the vehicle (:func:`uavm_sitl.orchestration.testing.running_vehicle`,
 ``--log`` to a temporary directory), binds one UDP socket where the vehicle's GCS
 link sends, and sends it :class:`~tests.fuzz.fuzz_frames.FrameGenerator`'s frames at its
 GCS link's local port (18570+N), paced in simulation time (at most
@@ -13,7 +13,7 @@ counts is one datagram (a ``packed`` one carries 2-5 MAVLink frames). It returns
 - HEARTBEAT (1 Hz) and ATTITUDE (50 Hz) never paused for more than 1.5x their period in
   simulation time (ATTITUDE by its ``time_boot_ms``; a HEARTBEAT carries no time, so it is
   stamped with the ``time_boot_ms`` of the last timed message before it);
-- no non-finite value in any logged state (``firmware_sim.flight_log.read_state``);
+- no non-finite value in any logged state (``firmware_sim.io.flight_log.read_state``);
 - every parameter (a full PARAM_REQUEST_LIST) is the same after as before (the
   fuzzer's PARAM_SETs are all invalid);
 - every mode change seen in the HEARTBEATs is explained by something received since the
@@ -46,12 +46,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from firmware_sim.flight_log import read_state
+from firmware_sim.io.flight_log import read_state
 from tests.fuzz.fuzz_frames import IMPLEMENTED_COMMANDS, FrameGenerator
-from uavm_sitl import testing
-from uavm_sitl.errors import UavmError
-from uavm_sitl.protocol.dialect import load_dialect
-from uavm_sitl.protocol.px4_modes import Px4Mode
+from uavm_sitl.orchestration import testing
+from uavm_sitl.contracts.errors import UavmError
+from uavm_sitl.contracts.protocol.dialect import load_dialect
+from uavm_sitl.contracts.protocol.px4_modes import Px4Mode
 
 _d = load_dialect()
 #: Frames sent per millisecond of simulation time at most (the vehicle reads 8 datagrams per link per 1 ms step).

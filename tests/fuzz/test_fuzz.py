@@ -11,7 +11,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from firmware_sim.flight_log import FlightLog
+from firmware_sim.io.flight_log import FlightLog
 from tests.fuzz.fuzz_frames import IMPLEMENTED_COMMANDS, TEMPLATES, FrameGenerator
 from tests.fuzz.mavlink_fuzz import (
     Report,
@@ -21,9 +21,9 @@ from tests.fuzz.mavlink_fuzz import (
     handler_errors,
     run_campaign,
 )
-from uavm_sitl.params import ParamSet
-from uavm_sitl.protocol.dialect import load_dialect
-from uavm_sitl.protocol.px4_modes import Px4Mode
+from uavm_sitl.contracts.params import ParamSet
+from uavm_sitl.contracts.protocol.dialect import load_dialect
+from uavm_sitl.contracts.protocol.px4_modes import Px4Mode
 
 _d = load_dialect()
 SHORT_FRAMES, SHORT_SEED = 5000, 20261213

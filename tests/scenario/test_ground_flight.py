@@ -14,12 +14,12 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from firmware_sim.control.compliance import pose_error
-from firmware_sim.control.uav import UavSetpoint
-from firmware_sim.land_detector import LandDetector, LandDetectorParams, LandState
-from firmware_sim.model import X_E_INITIAL, X_E_STOWED, UavmModel, load_model
-from firmware_sim.vehicle import Vehicle, VehicleSetpoint
-from uavm_sitl.params import ParamSet
+from firmware_sim.core.control.compliance import pose_error
+from firmware_sim.core.control.uav import UavSetpoint
+from firmware_sim.core.land_detector import LandDetector, LandDetectorParams, LandState
+from firmware_sim.core.model import X_E_INITIAL, X_E_STOWED, UavmModel, load_model
+from firmware_sim.core.vehicle import Vehicle, VehicleSetpoint
+from uavm_sitl.contracts.params import ParamSet
 
 ARM_AT = 0.5  # s, parked before
 UNFOLD_ABOVE = 1.5  # m, {f} high enough for the unfolded arm (0.81 m below {f})

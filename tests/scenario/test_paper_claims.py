@@ -11,11 +11,11 @@ from typing import Any
 import numpy as np
 import pytest
 
-from firmware_sim.model import load_model
-from uavm_sitl.params import ParamSet
-from uavm_sitl.report import compute_metrics
-from uavm_sitl.scenarios import get_scenario
-from uavm_sitl.simulate import RunResult, run_scenario
+from firmware_sim.core.model import load_model
+from uavm_sitl.contracts.params import ParamSet
+from uavm_sitl.orchestration.report import compute_metrics
+from uavm_sitl.orchestration.scenarios import get_scenario
+from uavm_sitl.orchestration.simulate import RunResult, run_scenario
 
 SIGMA_MIN = 0.05  # smallest singular value of J_eq allowed along any trajectory
 

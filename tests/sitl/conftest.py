@@ -17,8 +17,9 @@ from typing import Any
 import pytest
 from pymavlink import mavutil
 
-from uavm_sitl import ports, testing
-from uavm_sitl.protocol.dialect import install_for_mavutil
+from uavm_sitl.orchestration import testing
+from uavm_sitl.transport import ports
+from uavm_sitl.contracts.protocol.dialect import install_for_mavutil
 
 # The vehicle's own dialect (common.xml + UAVM_* messages), so clients decode UAVM_EE_STATE & co.
 mavutil.set_dialect(install_for_mavutil())
@@ -30,7 +31,7 @@ GCS_LOCAL_BASE = ports.GCS_LOCAL_BASE
 
 @dataclass
 class Sim:
-    """A running vehicle (:mod:`uavm_sitl.testing`, the plugin users get) and a pymavlink client on its GCS link."""
+    """A running vehicle (:mod:`uavm_sitl.orchestration.testing`, the plugin users get) and a pymavlink client on its GCS link."""
 
     vehicle: testing.RunningVehicle
     mav: Any
@@ -183,7 +184,7 @@ class Sim:
 
 
 def start_sim(*extra: str, speed: str = "10") -> Sim:
-    """A vehicle started by :func:`uavm_sitl.testing.start_vehicle` (``extra`` appended to its command line)."""
+    """A vehicle started by :func:`uavm_sitl.orchestration.testing.start_vehicle` (``extra`` appended to its command line)."""
     vehicle = testing.start_vehicle(speed=speed, extra_args=extra)
     try:
         mav = mavutil.mavlink_connection(vehicle.gcs_url, source_system=245, source_component=190)

@@ -2,7 +2,7 @@
 
 Interface (used by ``test_mavsdk.py``, ``test_mavsdk_flight.py`` and ``test_mavproxy.py``):
 
-- :func:`free_layout` -- a PX4-style port layout on free UDP ports (:mod:`uavm_sitl.ports`:
+- :func:`free_layout` -- a PX4-style port layout on free UDP ports (:mod:`uavm_sitl.transport.ports`:
   ``--instance N``, system id N+1, GCS link bound to 18570+N, API link bound to
   14580+N, the GCS link's remote ``--gcs-port``) plus the API link's remote ``--api-port``.
 - :func:`running_vehicle` -- context manager: a ``firmware-sim`` process on such a
@@ -51,8 +51,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any, Generic, Self, TypeVar
 
-from uavm_sitl import ports
-from uavm_sitl.params import PARAMETERS
+from uavm_sitl.transport import ports
+from uavm_sitl.contracts.params import PARAMETERS
 
 if TYPE_CHECKING:  # MAVSDK is imported where it is used, so the vehicle helpers work without it
     from mavsdk.asyncio import Configuration, Mavsdk, System
@@ -77,7 +77,7 @@ HOVER_UP_M = float(PARAMETERS["SIM_HOVER_ALT"].default) if "SIM_HOVER_ALT" in PA
 # --- ports and the process ------------------------------------------------------------
 @dataclass(frozen=True)
 class Layout:
-    """A :class:`uavm_sitl.ports.Layout` (instance N, GCS remote port) plus the API link's remote port."""
+    """A :class:`uavm_sitl.transport.ports.Layout` (instance N, GCS remote port) plus the API link's remote port."""
 
     base: ports.Layout
     api_port: int
@@ -121,7 +121,7 @@ def free_layout(api_port: int | None = None) -> Layout:
 def firmware_sim_command() -> list[str]:
     """``firmware-sim`` as users run it: the console script beside this interpreter, else ``-m``."""
     script = Path(sys.executable).with_name("firmware-sim")
-    return [str(script)] if script.is_file() else [sys.executable, "-m", "firmware_sim.node"]
+    return [str(script)] if script.is_file() else [sys.executable, "-m", "firmware_sim.io.node"]
 
 
 @dataclass

@@ -19,9 +19,9 @@ from pathlib import Path
 import pytest
 from pymavlink import mavutil
 
-from firmware_sim.flight_log import read_inputs
+from firmware_sim.io.flight_log import read_inputs
 from gcs.cli import main as gcs_main
-from uavm_sitl.protocol.dialect import load_dialect
+from uavm_sitl.contracts.protocol.dialect import load_dialect
 
 from .conftest import Sim, start_sim, stop_sim
 

@@ -13,7 +13,7 @@ from gcs.recording import read_recording
 
 
 def test_demo_flies_the_wall_task_and_writes_the_report(tmp_path: Path) -> None:
-    result = subprocess.run([sys.executable, "-m", "uavm_sitl.cli", "demo"], cwd=tmp_path, capture_output=True,
+    result = subprocess.run([sys.executable, "-m", "uavm_sitl.orchestration.cli", "demo"], cwd=tmp_path, capture_output=True,
                             text=True, timeout=600)  # fmt: skip
     assert result.returncode == 0, result.stderr[-3000:] + result.stdout[-2000:]
     run = Path(result.stdout.strip().splitlines()[-1])

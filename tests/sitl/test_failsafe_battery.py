@@ -6,7 +6,7 @@ minimum) powering a constant SIM_BAT_IDLE_W with SIM_BAT_HOVER_W = 0 (so the
 thrust, and with it the dynamics, play no part) and no SITL floor
 (SIM_BAT_MIN_PCT = 0). The steps at which the warning (BAT_LOW_THR) and the
 action (BAT_CRIT_THR, COM_LOW_BAT_ACT) fire are read from the vehicle's
-``--log`` events and compared with :class:`firmware_sim.battery.Battery` run
+``--log`` events and compared with :class:`firmware_sim.core.battery.Battery` run
 in-process, which must itself agree with the closed form of its model (below),
 at ``--speed 1``, ``10`` and ``max``.
 
@@ -32,9 +32,9 @@ from typing import Any
 import pytest
 from pymavlink import mavutil
 
-from firmware_sim.battery import CELL_EMPTY_V, CELL_FULL_V, Battery
-from uavm_sitl.params import ParamSet
-from uavm_sitl.protocol.px4_modes import Px4Mode
+from firmware_sim.core.battery import CELL_EMPTY_V, CELL_FULL_V, Battery
+from uavm_sitl.contracts.params import ParamSet
+from uavm_sitl.contracts.protocol.px4_modes import Px4Mode
 
 from .conftest import Sim, start_sim, stop_sim
 

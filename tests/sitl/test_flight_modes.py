@@ -16,9 +16,9 @@ from typing import Any
 import pytest
 from pymavlink import mavutil
 
-from firmware_sim.flight_log import read_inputs, read_state
-from uavm_sitl.protocol.dialect import load_dialect
-from uavm_sitl.protocol.px4_modes import Px4Mode
+from firmware_sim.io.flight_log import read_inputs, read_state
+from uavm_sitl.contracts.protocol.dialect import load_dialect
+from uavm_sitl.contracts.protocol.px4_modes import Px4Mode
 
 from .conftest import Sim, start_sim, stop_sim
 
@@ -155,7 +155,7 @@ def test_change_speed_slows_the_approach(sim: Sim) -> None:
 
 
 def _run(*args: str) -> None:
-    result = subprocess.run([sys.executable, "-m", "firmware_sim.node", *args], capture_output=True, text=True, timeout=120)
+    result = subprocess.run([sys.executable, "-m", "firmware_sim.io.node", *args], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr[-2000:]
 
 

@@ -1,6 +1,6 @@
 """``uavm-gcs`` everyday commands against real ``firmware-sim`` processes (MAVSDK on the API link, Zenoh).
 
-Three vehicles (``uavm_sitl.testing``, free ports, ``--speed max``), one per group, each
+Three vehicles (``uavm_sitl.orchestration.testing``, free ports, ``--speed max``), one per group, each
 shared by the tests of its class in order: hovering (status, refusals, parameters, goto,
 ee, mission upload/download and their error paths, a mission timing out), standing on
 the ground (refusals, arm/disarm, takeoff, land, rtl, ``mission run takeoff-ee-land.yaml``),
@@ -30,9 +30,9 @@ import yaml
 pytest.importorskip("mavsdk", minversion="4.1")
 
 from gcs.cli import build_parser, main
-from uavm_sitl.errors import UavmError
-from uavm_sitl.params import PARAMETERS, ParamSet
-from uavm_sitl.testing import RunningVehicle, running_vehicle
+from uavm_sitl.contracts.errors import UavmError
+from uavm_sitl.contracts.params import PARAMETERS, ParamSet
+from uavm_sitl.orchestration.testing import RunningVehicle, running_vehicle
 
 ROOT = Path(__file__).resolve().parents[2]
 MISSIONS = ROOT / "gcs" / "missions"
@@ -97,7 +97,7 @@ def status(capsys: pytest.CaptureFixture[str], vehicle: RunningVehicle) -> dict:
 
 @contextlib.contextmanager
 def vehicle(**settings: object) -> Iterator[RunningVehicle]:
-    """:func:`uavm_sitl.testing.running_vehicle`, started again on new ports if another process took one first."""
+    """:func:`uavm_sitl.orchestration.testing.running_vehicle`, started again on new ports if another process took one first."""
     for attempt in range(3):
         try:
             started = running_vehicle(**settings)
@@ -354,7 +354,7 @@ class TestOnTheGround:
 
     def test_takeoff_goto_and_rtl(self, grounded: RunningVehicle, capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
         # Shorter flights for the tests. Not a faster MPC_LAND_SPEED: an RTL landing then touches down past home,
-        # more than 0.5 m off its point, and never ends (a vehicle bug, firmware_sim/flight/tasks.py Land.update)
+        # more than 0.5 m off its point, and never ends (a vehicle bug, firmware_sim/core/flight/tasks.py Land.update)
         quick = write(tmp_path / "quick.yaml", "MPC_TKO_SPEED: 2\nCOM_DISARM_LAND: 0.5\nRTL_RETURN_ALT: 2.5\n")
         assert "set 3," in ok(run(capsys, grounded, "params", "load", str(quick))).out
         ok(run(capsys, grounded, "arm"))

@@ -7,7 +7,7 @@ import subprocess
 import sys
 import time
 
-from uavm_sitl.testing import RunningVehicle, running_vehicle
+from uavm_sitl.orchestration.testing import RunningVehicle, running_vehicle
 
 
 def test_a_killed_vehicle_is_reported_lost_within_3_s() -> None:

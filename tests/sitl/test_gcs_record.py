@@ -40,12 +40,14 @@ from mcap.reader import make_reader
 from pymavlink import mavutil
 
 from gcs.cli import main as gcs_main
+from uavm_sitl.orchestration.cli import main as sitl_main
 from gcs.recording import JOIN_SETTLE_SAMPLES, read_recording
-from uavm_sitl import ports, testing
-from uavm_sitl.params import ParamSet
-from uavm_sitl.report import compute_metrics
-from uavm_sitl.scenarios import SetpointChange, get_scenario
-from uavm_sitl.simulate import run_scenario
+from uavm_sitl.orchestration import testing
+from uavm_sitl.transport import ports
+from uavm_sitl.contracts.params import ParamSet
+from uavm_sitl.orchestration.report import compute_metrics
+from uavm_sitl.orchestration.scenarios import SetpointChange, get_scenario
+from uavm_sitl.orchestration.simulate import run_scenario
 
 from .conftest import Sim, start_sim, stop_sim
 
@@ -412,7 +414,7 @@ def test_report_of_a_recorded_wall_flight_matches_the_in_process_scenario(record
     assert min(w["force"]["x"] for w in wrenches) < -10.0  # the wall pushed back
 
     out = tmp_path / "report"
-    assert gcs_main(["report", str(tmp_path / "wall.mcap"), "--out", str(out)]) == 0
+    assert sitl_main(["report", str(tmp_path / "wall.mcap"), "--out", str(out)]) == 0
     recorded = json.loads((out / "metrics.json").read_text())
     provenance = json.loads((out / "recording.json").read_text())
     assert (out / "wall.png").stat().st_size > 10_000

@@ -28,8 +28,8 @@ import pytest
 pytest.importorskip("mavsdk", minversion="4.1")
 
 from gcs.cli import main
-from uavm_sitl.protocol.dialect import load_dialect
-from uavm_sitl.testing import RunningVehicle, running_vehicle
+from uavm_sitl.contracts.protocol.dialect import load_dialect
+from uavm_sitl.orchestration.testing import RunningVehicle, running_vehicle
 
 ROOT = Path(__file__).resolve().parents[2]
 MISSION = ROOT / "gcs" / "missions" / "takeoff-ee-land.yaml"
@@ -147,7 +147,7 @@ def test_with_the_key_arm_takeoff_params_and_mission_upload_succeed(
 def test_record_writes_the_vehicles_signed_frames(signed_vehicle: Vehicle, capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
     from pymavlink import mavutil
 
-    from uavm_sitl.protocol.dialect import install_for_mavutil
+    from uavm_sitl.contracts.protocol.dialect import install_for_mavutil
 
     v = signed_vehicle
     mcap = tmp_path / "signed.mcap"
@@ -182,7 +182,7 @@ def test_monitor_sees_the_vehicle_through_the_relay(signed_vehicle: Vehicle, cap
 def test_only_signed_frames_reached_the_vehicle_and_no_output_shows_the_key(
     signed_vehicle: Vehicle, caplog: pytest.LogCaptureFixture
 ) -> None:
-    from firmware_sim.flight_log import read_inputs
+    from firmware_sim.io.flight_log import read_inputs
 
     v = signed_vehicle
     assert v.running.stop() == 0  # SIGTERM: the vehicle's log is complete

@@ -23,7 +23,7 @@ import pytest
 
 pytest.importorskip("MAVProxy")
 
-from uavm_sitl.params import PARAMETERS
+from uavm_sitl.contracts.params import PARAMETERS
 
 from .mavsdk_support import Vehicle, running_vehicle
 

@@ -38,8 +38,8 @@ from mavsdk.asyncio.plugins.telemetry import (
     TelemetryResult,
 )
 
-from firmware_sim.mavlink.home import Home
-from uavm_sitl.params import PARAMETERS, ParamSet
+from uavm_sitl.contracts.geodesy import Home
+from uavm_sitl.contracts.params import PARAMETERS, ParamSet
 
 from .mavsdk_support import (
     GCS_COMPONENT_ID,

@@ -27,10 +27,10 @@ from mavsdk.asyncio.plugins.mission_raw import MissionItem, MissionRawAsync
 from mavsdk.asyncio.plugins.offboard import OffboardAsync, PositionNedYaw
 from mavsdk.asyncio.plugins.telemetry import FlightMode, LandedState
 
-from firmware_sim.mavlink.home import Home
-from firmware_sim.model import X_E_INITIAL
-from uavm_sitl.params import PARAMETERS
-from uavm_sitl.protocol.dialect import dialect_xml_text
+from uavm_sitl.contracts.geodesy import Home
+from firmware_sim.core.model import X_E_INITIAL
+from uavm_sitl.contracts.params import PARAMETERS
+from uavm_sitl.contracts.protocol.dialect import dialect_xml_text
 
 from .mavsdk_support import (
     GCS_COMPONENT_ID,

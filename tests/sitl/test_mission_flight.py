@@ -15,10 +15,10 @@ from typing import Any
 
 import pytest
 
-from firmware_sim.flight.mission import MavCmd, MavFrame, MissionItem
-from firmware_sim.mavlink.home import Home
-from uavm_sitl.protocol.dialect import load_dialect
-from uavm_sitl.protocol.mission_items import ItemFields
+from firmware_sim.core.flight.mission import MavCmd, MavFrame, MissionItem
+from uavm_sitl.contracts.geodesy import Home
+from uavm_sitl.contracts.protocol.dialect import load_dialect
+from uavm_sitl.contracts.protocol.mission_items import ItemFields
 
 from .conftest import Sim, start_sim, stop_sim
 from .mavsdk_support import (

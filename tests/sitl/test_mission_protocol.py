@@ -17,16 +17,16 @@ from typing import Any
 import pytest
 from pymavlink import mavutil
 
-from firmware_sim.flight.mission import (
+from firmware_sim.core.flight.mission import (
     EMPTY_MISSION,
     MavCmd,
     MavFrame,
     Mission,
     MissionItem,
 )
-from firmware_sim.mavlink.home import Home
-from firmware_sim.mavlink.link import LinkConfig, MavlinkLink
-from firmware_sim.mavlink.mission_service import (
+from uavm_sitl.contracts.geodesy import Home
+from firmware_sim.io.mavlink.link import LinkConfig, MavlinkLink
+from firmware_sim.io.mavlink.mission_service import (
     MISSION_STATE_ACTIVE,
     MISSION_STATE_COMPLETE,
     MISSION_STATE_NO_MISSION,
@@ -38,9 +38,9 @@ from firmware_sim.mavlink.mission_service import (
     mission_item_reached_message,
     px4_mission_status,
 )
-from uavm_sitl.errors import ProtocolError
-from uavm_sitl.protocol.dialect import load_dialect
-from uavm_sitl.protocol.mission_items import ItemFields
+from uavm_sitl.contracts.errors import ProtocolError
+from uavm_sitl.contracts.protocol.dialect import load_dialect
+from uavm_sitl.contracts.protocol.mission_items import ItemFields
 
 d = load_dialect()
 HOME = Home()

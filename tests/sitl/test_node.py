@@ -14,11 +14,11 @@ import struct
 import pytest
 from pymavlink import mavutil
 
-from firmware_sim.mavlink.home import Home
-from uavm_sitl.params import PARAMETERS
-from uavm_sitl.protocol.param_codec import decode_param, encode_param
-from uavm_sitl.protocol.param_wire import received_raw_value, with_raw_value
-from uavm_sitl.protocol.px4_modes import Px4Mode
+from uavm_sitl.contracts.geodesy import Home
+from uavm_sitl.contracts.params import PARAMETERS
+from uavm_sitl.contracts.protocol.param_codec import decode_param, encode_param
+from uavm_sitl.contracts.protocol.param_wire import received_raw_value, with_raw_value
+from uavm_sitl.contracts.protocol.px4_modes import Px4Mode
 
 from .conftest import Sim, start_sim, stop_sim
 

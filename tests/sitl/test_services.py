@@ -6,14 +6,14 @@ import math
 
 import pytest
 
-from firmware_sim.flight.setpoint import checked_setpoint
-from firmware_sim.mavlink.live_params import apply_live
-from firmware_sim.mavlink.replies import ftp_nak_payload
-from firmware_sim.mavlink.telemetry import TelemetryScheduler
-from firmware_sim.model import UavmModel
-from firmware_sim.vehicle import Vehicle
-from uavm_sitl.errors import ParameterError, ProtocolError
-from uavm_sitl.params import ParamSet
+from firmware_sim.core.flight.setpoint import checked_setpoint
+from firmware_sim.io.mavlink.live_params import apply_live
+from firmware_sim.io.mavlink.replies import ftp_nak_payload
+from firmware_sim.io.mavlink.telemetry import TelemetryScheduler
+from firmware_sim.core.model import UavmModel
+from firmware_sim.core.vehicle import Vehicle
+from uavm_sitl.contracts.errors import ParameterError, ProtocolError
+from uavm_sitl.contracts.params import ParamSet
 
 
 def test_gain_change_reaches_the_controller(uavm: UavmModel) -> None:

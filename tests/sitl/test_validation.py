@@ -21,7 +21,7 @@ computed by the vehicle's code: the vehicle's own tables (its command handlers, 
 parameter registry) only say *what* to cover, and a command or parameter the tables
 here do not classify fails the coverage tests.
 
-Decisions, per command (also in ``firmware_sim/mavlink/commands.py``): a parameter a
+Decisions, per command (also in ``firmware_sim/io/mavlink/commands.py``): a parameter a
 command does not read must be unset (0 or NaN; INT32_MAX too for COMMAND_INT x/y),
 so a value the vehicle would ignore is refused rather than silently dropped; +-Inf is
 never a value; NaN means "keep / default" only where MAVLink says so (yaw, lat/lon,
@@ -41,10 +41,10 @@ import numpy as np
 import pytest
 from pymavlink import mavutil
 
-from firmware_sim.mavlink.commands import READS
-from uavm_sitl.params import PARAMETERS, Param
-from uavm_sitl.protocol.param_wire import received_raw_value, with_raw_value
-from uavm_sitl.protocol.px4_modes import Px4Mode
+from firmware_sim.io.mavlink.commands import READS
+from uavm_sitl.contracts.params import PARAMETERS, Param
+from uavm_sitl.contracts.protocol.param_wire import received_raw_value, with_raw_value
+from uavm_sitl.contracts.protocol.px4_modes import Px4Mode
 
 from .conftest import start_sim, stop_sim
 from .validation_probe import Probe

@@ -33,7 +33,7 @@ from typing import Any
 import pytest
 from pymavlink import mavutil
 
-from uavm_sitl.protocol.px4_modes import Px4Mode
+from uavm_sitl.contracts.protocol.px4_modes import Px4Mode
 
 from .conftest import start_sim, stop_sim
 from .validation_probe import EE_TOLERANCE, Probe

@@ -26,9 +26,9 @@ from pathlib import Path
 import pytest
 from pymavlink import mavutil
 
-from firmware_sim.flight_log import STATE_EVERY_STEPS, read_inputs, read_run, read_state
-from uavm_sitl.params import ParamSet
-from uavm_sitl.protocol.dialect import load_dialect
+from firmware_sim.io.flight_log import STATE_EVERY_STEPS, read_inputs, read_run, read_state
+from uavm_sitl.contracts.params import ParamSet
+from uavm_sitl.contracts.protocol.dialect import load_dialect
 
 from .conftest import Sim, start_sim, stop_sim
 

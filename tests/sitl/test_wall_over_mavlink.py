@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from uavm_sitl.report import compute_metrics
-from uavm_sitl.scenarios import SetpointChange, get_scenario
-from uavm_sitl.simulate import run_scenario
+from uavm_sitl.orchestration.report import compute_metrics
+from uavm_sitl.orchestration.scenarios import SetpointChange, get_scenario
+from uavm_sitl.orchestration.simulate import run_scenario
 
 from .conftest import start_sim, stop_sim
 

@@ -30,12 +30,12 @@ import pytest
 import zenoh
 from pymavlink import mavutil
 
-from firmware_sim.node import Node, config_from_args, main
-from firmware_sim.vehicle import StepRecord
-from firmware_sim.zenoh_publisher import ZenohPublisher, ZenohSettings
-from uavm_sitl.errors import UavmError
-from uavm_sitl.ports import Layout, free_layout, udp_port_free
-from uavm_sitl.protocol.zenoh_schema import (
+from firmware_sim.io.node import Node, config_from_args, main
+from firmware_sim.core.vehicle import StepRecord
+from firmware_sim.io.zenoh_publisher import ZenohPublisher, ZenohSettings
+from uavm_sitl.contracts.errors import UavmError
+from uavm_sitl.transport.ports import Layout, free_layout, udp_port_free
+from uavm_sitl.contracts.protocol.zenoh_schema import (
     CommandWrenchSample,
     Kind,
     PassivitySample,
@@ -45,7 +45,7 @@ from uavm_sitl.protocol.zenoh_schema import (
     fields_of,
     vehicle_keys,
 )
-from uavm_sitl.zenoh_client import TelemetryStream, open_session
+from uavm_sitl.transport.zenoh_client import TelemetryStream, open_session
 
 from .conftest import READY_TIMEOUT_S, WALL_SAFETY_S
 
@@ -159,7 +159,7 @@ class _Vehicle:
     def __init__(self, layout: Layout, *args: str) -> None:
         self.sysid = layout.system_id
         self._stderr: IO[str] = tempfile.TemporaryFile(mode="w+")  # noqa: SIM115 - lives as long as the process
-        cmd = [sys.executable, "-m", "firmware_sim.node", *layout.args(), *args]
+        cmd = [sys.executable, "-m", "firmware_sim.io.node", *layout.args(), *args]
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=self._stderr, text=True)
         try:
             self.ready_line = self._ready_line()

@@ -32,8 +32,8 @@ from typing import Any
 import pytest
 import zenoh
 
-from uavm_sitl.errors import UavmError
-from uavm_sitl.protocol.zenoh_schema import (
+from uavm_sitl.contracts.errors import UavmError
+from uavm_sitl.contracts.protocol.zenoh_schema import (
     Kind,
     decode_received,
     encode,
@@ -41,9 +41,9 @@ from uavm_sitl.protocol.zenoh_schema import (
     passivity_key,
     vehicle_keys,
 )
-from uavm_sitl.testing import RunningVehicle, running_vehicle
-from uavm_sitl.zenoh_client import TelemetryStream, open_session
-from uavm_sitl.zenoh_security import (
+from uavm_sitl.orchestration.testing import RunningVehicle, running_vehicle
+from uavm_sitl.transport.zenoh_client import TelemetryStream, open_session
+from uavm_sitl.transport.zenoh_security import (
     Credentials,
     apply,
     load_access,

@@ -18,11 +18,11 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from uavm_sitl.errors import UavmError
-from uavm_sitl.protocol.zenoh_schema import Kind
-from uavm_sitl.testing import running_vehicle
-from uavm_sitl.zenoh_client import TelemetryStream, open_session
-from uavm_sitl.zenoh_security import Credentials
+from uavm_sitl.contracts.errors import UavmError
+from uavm_sitl.contracts.protocol.zenoh_schema import Kind
+from uavm_sitl.orchestration.testing import running_vehicle
+from uavm_sitl.transport.zenoh_client import TelemetryStream, open_session
+from uavm_sitl.transport.zenoh_security import Credentials
 
 from .test_zenoh_access import _free_port
 
@@ -42,7 +42,7 @@ def access(tmp_path: Path) -> Path:
 
 
 def _router_cmd(*args: str) -> list[str]:
-    return [sys.executable, "-m", "uavm_sitl.cli", "router", *args]
+    return [sys.executable, "-m", "uavm_sitl.orchestration.cli", "router", *args]
 
 
 @contextmanager

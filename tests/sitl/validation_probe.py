@@ -31,8 +31,8 @@ from typing import Any
 
 from pymavlink import mavutil
 
-from firmware_sim.mavlink.messages import DEFAULT_INTERVALS_US
-from firmware_sim.node import REPEAT_TEXT_US
+from firmware_sim.io.mavlink.messages import DEFAULT_INTERVALS_US
+from firmware_sim.io.node import REPEAT_TEXT_US
 
 from .conftest import WALL_SAFETY_S, Sim
 

@@ -16,11 +16,11 @@ from pathlib import Path
 
 import pytest
 
-from firmware_sim.mavlink.messages import DEFAULT_INTERVALS_US
+from firmware_sim.io.mavlink.messages import DEFAULT_INTERVALS_US
 from gcs.mission_file import parse_mission
-from uavm_sitl.cli import main
-from uavm_sitl.errors import UavmError
-from uavm_sitl.soak import (
+from uavm_sitl.orchestration.cli import main
+from uavm_sitl.contracts.errors import UavmError
+from uavm_sitl.orchestration.soak import (
     RateTracker,
     SeqTracker,
     SoakOptions,
@@ -315,7 +315,7 @@ def _descendants(pid: int) -> set[int]:
 
 
 def test_sigterm_stops_the_soak_and_every_process_it_started(tmp_path: Path) -> None:
-    proc = subprocess.Popen([sys.executable, "-m", "uavm_sitl.cli", "soak", "--sim-s", "60", "--window-s", "20", "--out", str(tmp_path / "s")],
+    proc = subprocess.Popen([sys.executable, "-m", "uavm_sitl.orchestration.cli", "soak", "--sim-s", "60", "--window-s", "20", "--out", str(tmp_path / "s")],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)  # fmt: skip
     try:
         assert proc.stderr is not None

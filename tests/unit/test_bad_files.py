@@ -5,17 +5,17 @@ The files (inventory in /work/helpers/out/files-failsafe-readme.md):
 ========================  =========================================  ===================================
 command                   file                                       reader
 ========================  =========================================  ===================================
-firmware-sim --params     YAML ``NAME: value``                       uavm_sitl.params.read_param_file
-uavm-sitl scenario        --params FILE, the same                    uavm_sitl.params.read_param_file
-uavm-gcs params load      the same                                   uavm_sitl.params.read_param_file
-firmware-sim --replay     DIR/run.json, DIR/params.yaml,             firmware_sim.flight_log.read_run,
+firmware-sim --params     YAML ``NAME: value``                       uavm_sitl.contracts.params.read_param_file
+uavm-sitl scenario        --params FILE, the same                    uavm_sitl.contracts.params.read_param_file
+uavm-gcs params load      the same                                   uavm_sitl.contracts.params.read_param_file
+firmware-sim --replay     DIR/run.json, DIR/params.yaml,             firmware_sim.io.flight_log.read_run,
                           DIR/inputs.jsonl                           read_param_file, read_inputs
-firmware-sim --signing-   one line: 64 hex digits or a passphrase    firmware_sim.mavlink.signing.load_key
+firmware-sim --signing-   one line: 64 hex digits or a passphrase    uavm_sitl.contracts.protocol.signing.load_key
 key
 uavm-gcs mission upload   YAML mission (gcs/missions/README.md)      gcs.mission_file.load_mission
 / run
 uavm-gcs report           the MCAP of ``uavm-gcs record``            gcs.recording.read_recording +
-                                                                     gcs.report.make_report
+                                                                     uavm_sitl.orchestration.recording_report.make_report
 ========================  =========================================  ===================================
 
 Each command is run in-process through its ``main`` (the CLI edge, where an error
@@ -33,12 +33,12 @@ from pathlib import Path
 
 import pytest
 
-from firmware_sim.flight_log import read_inputs
-from firmware_sim.mavlink.signing import load_key
-from firmware_sim.node import main as vehicle_main
+from firmware_sim.io.flight_log import read_inputs
+from uavm_sitl.contracts.protocol.signing import load_key
+from firmware_sim.io.node import main as vehicle_main
 from gcs.cli import main as gcs_main
-from uavm_sitl.cli import main as sitl_main
-from uavm_sitl.errors import UavmError
+from uavm_sitl.orchestration.cli import main as sitl_main
+from uavm_sitl.contracts.errors import UavmError
 
 PARAMS_OK = "UAV_DZ: 250.0\nCOM_DL_LOSS_T: 5\nMIS_TAKEOFF_ALT: 3.0\n"
 MISSION_OK = 'version: 1\nname: "bad-file test"\nitems:\n  - takeoff: {alt: 3}\n  - waypoint: {x: 2, y: 0, z: 3}\n  - land: {}\n'
@@ -133,7 +133,7 @@ def test_a_missing_parameter_file_is_refused(tmp_path: Path, capsys: pytest.Capt
 
 def test_the_good_parameter_file_loads(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """The base of the cuts above is valid: every refusal is the cut's, not the file's."""
-    from uavm_sitl.params import ParamSet
+    from uavm_sitl.contracts.params import ParamSet
 
     path = tmp_path / "params.yaml"
     path.write_text(PARAMS_OK)
@@ -226,8 +226,8 @@ def test_good_signing_key_files(tmp_path: Path, content: bytes, key: bytes | Non
 # --- replay logs: firmware-sim --replay DIR ------------------------------------------------------------------
 def _log_dir(tmp: Path, **files: bytes) -> Path:
     """A log directory with good run.json and params.yaml, and one inputs.jsonl line, then ``files`` over them."""
-    from firmware_sim.flight_log import PARAMS_FILE
-    from uavm_sitl.params import ParamSet
+    from firmware_sim.io.flight_log import PARAMS_FILE
+    from uavm_sitl.contracts.params import ParamSet
 
     log = tmp / "log"
     log.mkdir()
@@ -343,5 +343,5 @@ def test_bad_recordings_are_refused(
 ) -> None:
     path = tmp_path / "flight.mcap"
     path.write_bytes(make(tmp_path / "scratch.mcap"))
-    _refused(capsys, gcs_main(["report", str(path), "--out", str(tmp_path / "report")]), path, pattern)
+    _refused(capsys, sitl_main(["report", str(path), "--out", str(tmp_path / "report")]), path, pattern)
     assert not (tmp_path / "report").exists()

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from firmware_sim.battery import Battery
-from uavm_sitl.params import ParamSet
+from firmware_sim.core.battery import Battery
+from uavm_sitl.contracts.params import ParamSet
 
 HOVER_N = 500.0
 

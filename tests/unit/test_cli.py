@@ -13,7 +13,7 @@ import pytest
 
 def _cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [sys.executable, "-m", "uavm_sitl.cli", *args], capture_output=True, text=True, cwd=cwd, timeout=300
+        [sys.executable, "-m", "uavm_sitl.orchestration.cli", *args], capture_output=True, text=True, cwd=cwd, timeout=300
     )
 
 
@@ -73,7 +73,7 @@ def test_ctrl_c_keeps_what_was_recorded(tmp_path: Path, signum: str) -> None:
 
     out_dir = tmp_path / "i"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "uavm_sitl.cli", "scenario", "springs", "--out", str(out_dir), "--no-progress"],
+        [sys.executable, "-m", "uavm_sitl.orchestration.cli", "scenario", "springs", "--out", str(out_dir), "--no-progress"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )
     assert proc.stderr is not None

@@ -7,12 +7,12 @@ from dataclasses import dataclass, field
 import numpy as np
 import pytest
 
-from firmware_sim.flight.commander import Commander, OffboardSetpoint
-from firmware_sim.flight.setpoint import Target
-from firmware_sim.flight.tasks import LAND_PRESS_M
-from uavm_sitl.errors import ProtocolError
-from uavm_sitl.params import ParamSet
-from uavm_sitl.protocol.px4_modes import Px4Mode
+from firmware_sim.core.flight.commander import Commander, OffboardSetpoint
+from firmware_sim.core.flight.setpoint import Target
+from firmware_sim.core.flight.tasks import LAND_PRESS_M
+from uavm_sitl.contracts.errors import ProtocolError
+from uavm_sitl.contracts.params import ParamSet
+from uavm_sitl.contracts.protocol.px4_modes import Px4Mode
 
 DT_US = 1000
 

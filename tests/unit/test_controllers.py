@@ -5,12 +5,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from firmware_sim.control.compliance import ComplianceController, ComplianceGains, pose_error
-from firmware_sim.control.passivity import PassivityPort
-from firmware_sim.control.uav import UavController, UavGains, UavSetpoint, UavState
-from firmware_sim.environment import FreeSpace, Springs, Wall, make_environment
-from uavm_sitl.errors import ScenarioError
-from uavm_sitl.params import ParamSet
+from firmware_sim.core.control.compliance import ComplianceController, ComplianceGains, pose_error
+from firmware_sim.core.control.passivity import PassivityPort
+from firmware_sim.core.control.uav import UavController, UavGains, UavSetpoint, UavState
+from firmware_sim.core.environment import FreeSpace, Springs, Wall, make_environment
+from uavm_sitl.contracts.errors import ScenarioError
+from uavm_sitl.contracts.params import ParamSet
 
 DT = 1e-3
 
@@ -136,7 +136,7 @@ def test_unknown_environment_is_refused() -> None:
 
 def _reference_update(g: UavGains, s: UavState, sp: UavSetpoint, w_ref: np.ndarray, integral: np.ndarray):
     """Eqs. (15)-(19) written with matrices, to check the float implementation against."""
-    from firmware_sim.rotations import rate_map, rate_map_derivative, rate_map_inverse, skew, wrap_angle
+    from uavm_sitl.contracts.rotations import rate_map, rate_map_derivative, rate_map_inverse, skew, wrap_angle
 
     e = s.r_f - sp.position
     v_tilde = s.v_f + s.R_f.T @ np.clip(g.D_rp * e, -g.velocity_max, g.velocity_max) + s.R_f.T @ (g.D_ri * integral)
@@ -156,7 +156,7 @@ def _reference_update(g: UavGains, s: UavState, sp: UavSetpoint, w_ref: np.ndarr
 @given(st.integers(0, 2**32 - 1))
 @settings(max_examples=100, deadline=None)
 def test_uav_controller_matches_the_matrix_form_of_the_paper(seed: int) -> None:
-    from firmware_sim.rotations import matrix_from_rpy
+    from uavm_sitl.contracts.rotations import matrix_from_rpy
 
     rng = np.random.default_rng(seed)
     phi = rng.uniform(-0.6, 0.6, 3)

@@ -15,8 +15,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from firmware_sim.dynamics import DragCoefficients, Dynamics
-from firmware_sim.model import UavmModel, configuration
+from firmware_sim.core.dynamics import DragCoefficients, Dynamics
+from firmware_sim.core.model import UavmModel, configuration
 
 NO_DRAG = DragCoefficients(0.0, 0.0, 0.0)
 ENERGY_TOLERANCE = 5e-3

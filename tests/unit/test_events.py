@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from firmware_sim.flight.events import QUIET_STEPS, InteractionEvents
+from firmware_sim.core.flight.events import QUIET_STEPS, InteractionEvents
 
 
 @dataclass

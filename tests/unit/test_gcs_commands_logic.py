@@ -16,8 +16,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from firmware_sim.flight.setpoint import MAX_EE_PITCH
-from firmware_sim.mavlink.home import Home
+from firmware_sim.core.flight.setpoint import MAX_EE_PITCH
+from uavm_sitl.contracts.geodesy import Home
 from gcs import commands_logic as cl
 from gcs import mission_file as mf
 from gcs.commands_view import (
@@ -28,9 +28,9 @@ from gcs.commands_view import (
     status_lines,
 )
 from gcs.link import StatusTexts, Text, reason_of
-from uavm_sitl.errors import ParameterError, UavmError
-from uavm_sitl.params import PARAMETERS, ParamSet, parse_param_text
-from uavm_sitl.protocol import frames
+from uavm_sitl.contracts.errors import ParameterError, UavmError
+from uavm_sitl.contracts.params import PARAMETERS, ParamSet, parse_param_text
+from uavm_sitl.contracts.protocol import frames
 
 MISSIONS = Path(__file__).resolve().parents[2] / "gcs" / "missions"
 

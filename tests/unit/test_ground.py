@@ -1,4 +1,4 @@
-"""The ground, the landing gear, the stowed arm and the motors gate (firmware_sim/ground.py, vehicle.py)."""
+"""The ground, the landing gear, the stowed arm and the motors gate (firmware_sim/core/ground.py, vehicle.py)."""
 
 from __future__ import annotations
 
@@ -9,11 +9,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from firmware_sim.control.compliance import pose_error
-from firmware_sim.control.uav import UavSetpoint
-from firmware_sim.dynamics import DragCoefficients, Dynamics
-from firmware_sim.ground import GearParams, Ground, rest_pose
-from firmware_sim.model import (
+from firmware_sim.core.control.compliance import pose_error
+from firmware_sim.core.control.uav import UavSetpoint
+from firmware_sim.core.dynamics import DragCoefficients, Dynamics
+from firmware_sim.core.ground import GearParams, Ground, rest_pose
+from firmware_sim.core.model import (
     ARM_LINK_RADIUS,
     ARM_OUTLINE_FRAMES,
     STOWED_ARM_Q,
@@ -25,10 +25,10 @@ from firmware_sim.model import (
     solve_arm_ik,
     uav_pose,
 )
-from firmware_sim.rotations import matrix_from_rpy
-from firmware_sim.vehicle import Vehicle, VehicleSetpoint
-from uavm_sitl.errors import ScenarioError
-from uavm_sitl.params import ParamSet
+from uavm_sitl.contracts.rotations import matrix_from_rpy
+from firmware_sim.core.vehicle import Vehicle, VehicleSetpoint
+from uavm_sitl.contracts.errors import ScenarioError
+from uavm_sitl.contracts.params import ParamSet
 
 PARAMS = ParamSet()
 GEAR = GearParams.from_params(PARAMS)

@@ -7,7 +7,7 @@ import pinocchio as pin
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from firmware_sim.kinematics import (
+from firmware_sim.core.kinematics import (
     eta_m,
     jacobian_e,
     jacobian_e_inverse_transpose,
@@ -16,7 +16,7 @@ from firmware_sim.kinematics import (
     transform_T_inverse,
     xdot_e_from_xi_e,
 )
-from firmware_sim.model import UavmModel, configuration
+from firmware_sim.core.model import UavmModel, configuration
 
 seeds = st.integers(0, 2**32 - 1)
 

@@ -1,4 +1,4 @@
-"""The land detector's states, hysteresis and takeoff (firmware_sim/land_detector.py), on synthetic inputs."""
+"""The land detector's states, hysteresis and takeoff (firmware_sim/core/land_detector.py), on synthetic inputs."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from firmware_sim.land_detector import LandDetector, LandDetectorParams, LandState
-from uavm_sitl.params import ParamSet
+from firmware_sim.core.land_detector import LandDetector, LandDetectorParams, LandState
+from uavm_sitl.contracts.params import ParamSet
 
 DT = 1e-3
 HOVER = 504.5  # N

@@ -7,7 +7,7 @@ from dataclasses import replace
 
 import pytest
 
-from firmware_sim.flight.mission import (
+from firmware_sim.core.flight.mission import (
     EMPTY_MISSION,
     EndEffector,
     FlyTo,
@@ -28,10 +28,10 @@ from firmware_sim.flight.mission import (
     validate_mission,
     xy_scale,
 )
-from firmware_sim.mavlink.home import Home
-from uavm_sitl.errors import ProtocolError
-from uavm_sitl.protocol.dialect import load_dialect
-from uavm_sitl.protocol.mission_items import (
+from uavm_sitl.contracts.geodesy import Home
+from uavm_sitl.contracts.errors import ProtocolError
+from uavm_sitl.contracts.protocol.dialect import load_dialect
+from uavm_sitl.contracts.protocol.mission_items import (
     INT32_MAX,
     MAX_ITEMS,
     ItemFields,

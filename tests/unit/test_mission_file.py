@@ -1,6 +1,6 @@
 """Mission files (gcs/mission_file.py): errors with their line, conversions checked against the vehicle, round trips.
 
-The vehicle's own validator (firmware_sim/flight/mission.py) is the judge of every
+The vehicle's own validator (firmware_sim/core/flight/mission.py) is the judge of every
 MISSION_ITEM_INT produced here: it must accept them and derive the positions, yaws and
 end-effector poses the file says.
 """
@@ -20,9 +20,9 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from firmware_sim.flight import mission as vehicle_mission
-from firmware_sim.flight import setpoint as vehicle_setpoint
-from firmware_sim.mavlink.home import Home
+from firmware_sim.core.flight import mission as vehicle_mission
+from firmware_sim.core.flight import setpoint as vehicle_setpoint
+from uavm_sitl.contracts.geodesy import Home
 from gcs import mission_file as mf
 from gcs.mission_file import (
     EndEffector,
@@ -44,10 +44,10 @@ from gcs.mission_file import (
     parse_mission,
     to_mission_items,
 )
-from uavm_sitl.errors import UavmError
-from uavm_sitl.params import PARAMETERS
-from uavm_sitl.protocol import mission_items as shared_items
-from uavm_sitl.scenarios import get_scenario
+from uavm_sitl.contracts.errors import UavmError
+from uavm_sitl.contracts.params import PARAMETERS
+from uavm_sitl.contracts.protocol import mission_items as shared_items
+from uavm_sitl.orchestration.scenarios import get_scenario
 
 REPO = Path(__file__).resolve().parents[2]
 MISSIONS = REPO / "gcs" / "missions"
@@ -560,7 +560,7 @@ def test_to_mission_items_needs_home_for_global_frames() -> None:
 
 # --- the format agrees with the vehicle ----------------------------------------------------------
 # (the item limit, the frames of each command and the "here" rule are one declaration both use:
-# uavm_sitl.protocol.mission_items)
+# uavm_sitl.contracts.protocol.mission_items)
 def test_constants_agree_with_the_vehicle() -> None:
     assert {c.name: c.value for c in MavCmd} == {c.name: c.value for c in vehicle_mission.MavCmd}
     assert {f.name: f.value for f in MavFrame} == {f.name: f.value for f in vehicle_mission.MavFrame}
@@ -573,7 +573,7 @@ def test_constants_agree_with_the_vehicle() -> None:
 
 
 def test_parameters_settable_in_flight_are_those_the_vehicle_accepts_in_flight() -> None:
-    from firmware_sim.mavlink.live_params import start_only_reason
+    from firmware_sim.io.mavlink.live_params import start_only_reason
 
     for name in PARAMETERS:
         assert mf.settable_in_flight(name) == (start_only_reason(name) is None), name

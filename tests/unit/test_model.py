@@ -4,8 +4,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from firmware_sim.model import X_E_INITIAL, UavmModel, configuration, load_model, solve_arm_ik
-from uavm_sitl.errors import ModelError
+from firmware_sim.core.model import X_E_INITIAL, UavmModel, configuration, load_model, solve_arm_ik
+from uavm_sitl.contracts.errors import ModelError
 
 
 def test_fuselage_is_the_papers_uav(uavm: UavmModel) -> None:

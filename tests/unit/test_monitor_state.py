@@ -25,14 +25,14 @@ from gcs.monitor_state import (
     snapshot_dict,
 )
 from gcs.monitor_view import render_text
-from uavm_sitl.errors import ProtocolError
-from uavm_sitl.protocol.dialect import load_dialect
-from uavm_sitl.protocol.px4_modes import (
+from uavm_sitl.contracts.errors import ProtocolError
+from uavm_sitl.contracts.protocol.dialect import load_dialect
+from uavm_sitl.contracts.protocol.px4_modes import (
     MAV_AUTOPILOT_PX4,
     MAV_MODE_FLAG_SAFETY_ARMED,
     Px4Mode,
 )
-from uavm_sitl.protocol.zenoh_schema import Kind, decode, encode
+from uavm_sitl.contracts.protocol.zenoh_schema import Kind, decode, encode
 
 _d = load_dialect()
 DT = 0.001
@@ -180,7 +180,7 @@ def test_a_payload_of_the_wrong_kind_or_malformed_is_refused() -> None:
 
 # --- MAVLink: vehicle, rates, loss --------------------------------------------------------------
 def test_the_expected_rates_are_the_vehicles_defaults() -> None:
-    from firmware_sim.mavlink.messages import DEFAULT_INTERVALS_US
+    from firmware_sim.io.mavlink.messages import DEFAULT_INTERVALS_US
 
     defaults = {_d.mavlink_map[msg_id].msgname: 1e6 / us for msg_id, us in DEFAULT_INTERVALS_US.items()}
     assert defaults == pytest.approx(EXPECTED_MAVLINK_HZ, rel=1e-4)

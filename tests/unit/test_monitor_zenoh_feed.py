@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from gcs.monitor import ZenohFeed
-from uavm_sitl.protocol.zenoh_schema import Kind, encode
+from uavm_sitl.contracts.protocol.zenoh_schema import Kind, encode
 
 ENDPOINT = "tcp/127.0.0.1:7453"
 

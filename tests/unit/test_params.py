@@ -5,8 +5,8 @@ from pathlib import Path
 
 import pytest
 
-from uavm_sitl.errors import ParameterError
-from uavm_sitl.params import PARAMETERS, ParamSet, parse_assignments
+from uavm_sitl.contracts.errors import ParameterError
+from uavm_sitl.contracts.params import PARAMETERS, ParamSet, parse_assignments
 
 
 def test_every_parameter_is_mavlink_legal_and_documented() -> None:

@@ -6,8 +6,8 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from firmware_sim.control.compliance import ComplianceController, ComplianceGains
-from firmware_sim.control.ports import PortEnergies
+from firmware_sim.core.control.compliance import ComplianceController, ComplianceGains
+from firmware_sim.core.control.ports import PortEnergies
 
 DT = 1e-3
 

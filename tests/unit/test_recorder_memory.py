@@ -25,7 +25,7 @@ import gcs.record
 from gcs.mcap_index import ChunkIndexRecords, compact_chunk_index
 from gcs.record import LINK_LOSS_S, Inbox, Recorder, RecordOptions, release_free_memory
 from gcs.recording import RecordingWriter, read_recording
-from uavm_sitl.protocol.zenoh_schema import Kind, decode, encode
+from uavm_sitl.contracts.protocol.zenoh_schema import Kind, decode, encode
 
 from .test_recording import _d, _received, _samples, _telemetry
 

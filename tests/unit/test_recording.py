@@ -4,8 +4,8 @@ Files are written with :class:`gcs.recording.RecordingWriter` from real pymavlin
 frames and Zenoh samples, and read back with pymavlink (the tlog), the ``mcap``
 package's own reader and :func:`gcs.recording.read_recording` (also cut short,
 as after a ``kill -9``). The report's maths is checked against the vehicle's own
-code: eq. (26) of :class:`firmware_sim.control.compliance.ComplianceController`,
-Lemma 2's T and the frame conventions of :mod:`uavm_sitl.protocol.frames`.
+code: eq. (26) of :class:`firmware_sim.core.control.compliance.ComplianceController`,
+Lemma 2's T and the frame conventions of :mod:`uavm_sitl.contracts.protocol.frames`.
 """
 
 from __future__ import annotations
@@ -23,10 +23,11 @@ from hypothesis import strategies as st
 from mcap.reader import make_reader
 from pymavlink import mavutil
 
-from firmware_sim.control.compliance import ComplianceController, ComplianceGains
-from firmware_sim.kinematics import transform_T
-from firmware_sim.rotations import rate_map
+from firmware_sim.core.control.compliance import ComplianceController, ComplianceGains
+from firmware_sim.core.kinematics import transform_T
+from uavm_sitl.contracts.rotations import rate_map
 from gcs.cli import main as gcs_main
+from uavm_sitl.orchestration.cli import main as sitl_main
 from gcs.record import ArmingWatch, output_paths, parse_rates, summary_line
 from gcs.recording import (
     JOIN_SETTLE_SAMPLES,
@@ -44,7 +45,7 @@ from gcs.recording import (
     zenoh_schema,
     zenoh_topic,
 )
-from gcs.report import (
+from uavm_sitl.orchestration.recording_report import (
     Gains,
     SetpointChange,
     attitude_enu_flu,
@@ -58,17 +59,17 @@ from gcs.report import (
     window_end,
     wrap,
 )
-from uavm_sitl.errors import UavmError
-from uavm_sitl.params import ParamSet
-from uavm_sitl.protocol import frames
-from uavm_sitl.protocol.dialect import install_for_mavutil, load_dialect
-from uavm_sitl.protocol.zenoh_schema import (
+from uavm_sitl.contracts.errors import UavmError
+from uavm_sitl.contracts.params import ParamSet
+from uavm_sitl.contracts.protocol import frames
+from uavm_sitl.contracts.protocol.dialect import install_for_mavutil, load_dialect
+from uavm_sitl.contracts.protocol.zenoh_schema import (
     CommandWrenchSample,
     Kind,
     PassivitySample,
     WrenchSample,
 )
-from uavm_sitl.scenarios import get_scenario
+from uavm_sitl.orchestration.scenarios import get_scenario
 
 mavutil.set_dialect(install_for_mavutil())
 _d = load_dialect()
@@ -391,13 +392,13 @@ def test_report_refuses_a_recording_without_its_zenoh_part(tmp_path: Path, capsy
         for msg in _telemetry(k):
             writer.mavlink(msg, k * 1_000_000, k)
     writer.close()
-    assert gcs_main(["report", str(path), "--out", str(tmp_path / "out")]) == 2
+    assert sitl_main(["report", str(path), "--out", str(tmp_path / "out")]) == 2
     assert "has no complete Zenoh part" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()  # nothing written
 
 
 def test_the_uav_setpoint_comes_from_position_target_or_the_scenario() -> None:
-    from gcs.report import RunData, Stream, _uav_setpoint
+    from uavm_sitl.orchestration.recording_report import RunData, Stream, _uav_setpoint
 
     empty = Stream(np.array([]), {})
     target = Stream(np.array([1.0, 2.0]), {"x": np.array([5.0, 6.0]), "y": np.array([1.0, 2.0]), "z": np.array([-3.0, -4.0])})

@@ -4,7 +4,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from firmware_sim.rotations import (
+from uavm_sitl.contracts.rotations import (
     matrix_from_rpy,
     rate_map,
     rate_map_derivative,

@@ -1,4 +1,4 @@
-"""MAVLink 2 signature checks of the vehicle's links (firmware_sim.mavlink.signing), on frames pymavlink signs."""
+"""MAVLink 2 signature checks of the vehicle's links (uavm_sitl.contracts.protocol.signing), on frames pymavlink signs."""
 
 from __future__ import annotations
 
@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from firmware_sim.mavlink.signing import SignatureCheck, load_key, parse_policy, signing_timestamp
-from uavm_sitl.errors import UavmError
-from uavm_sitl.protocol.dialect import load_dialect
+from uavm_sitl.contracts.protocol.signing import SignatureCheck, load_key, parse_policy, signing_timestamp
+from uavm_sitl.contracts.errors import UavmError
+from uavm_sitl.contracts.protocol.dialect import load_dialect
 
 KEY = hashlib.sha256(b"secret").digest()
 
@@ -68,7 +68,7 @@ def test_timestamps_count_10us_since_2015() -> None:
 
 def test_the_vehicle_signs_with_wall_time_however_many_frames_it_sends() -> None:
     """pymavlink adds 10 us per signed frame; a link's clock must not fall behind wall time (stale to clients)."""
-    from firmware_sim.mavlink.link import LinkConfig, MavlinkLink
+    from firmware_sim.io.mavlink.link import LinkConfig, MavlinkLink
 
     link = MavlinkLink(LinkConfig("test", ("127.0.0.1", 0), ("127.0.0.1", 9)), 1, 1)
     try:

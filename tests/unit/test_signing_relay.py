@@ -2,7 +2,7 @@
 
 Frames are made by pymavlink (the UAV-M dialect); what the relay signs is checked
 against pymavlink's own signing (byte for byte) and the vehicle's verifier
-(:class:`firmware_sim.mavlink.signing.SignatureCheck`). The last tests run the relay
+(:class:`uavm_sitl.contracts.protocol.signing.SignatureCheck`). The last tests run the relay
 thread between two real loopback UDP sockets.
 """
 
@@ -20,7 +20,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from firmware_sim.mavlink.signing import SignatureCheck
+from uavm_sitl.contracts.protocol.signing import SignatureCheck
 from gcs import endpoints, signing_relay
 from gcs.endpoints import Endpoint, parse_connect
 from gcs.errors import NoVehicle
@@ -34,8 +34,8 @@ from gcs.signing_relay import (
     sign_frame,
     split_frames,
 )
-from uavm_sitl.errors import UavmError
-from uavm_sitl.protocol.dialect import load_dialect
+from uavm_sitl.contracts.errors import UavmError
+from uavm_sitl.contracts.protocol.dialect import load_dialect
 
 KEY = hashlib.sha256(b"correct horse battery staple").digest()
 OTHER = hashlib.sha256(b"wrong").digest()
@@ -91,7 +91,7 @@ def test_a_clock_started_after_another_continues_after_its_last_timestamp() -> N
 
 
 def test_the_default_clock_is_the_wall_clock_in_mavlink_units() -> None:
-    from firmware_sim.mavlink.signing import signing_timestamp
+    from uavm_sitl.contracts.protocol.signing import signing_timestamp
 
     before = signing_timestamp()
     stamp = SigningClock().next()

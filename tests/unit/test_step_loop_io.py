@@ -1,4 +1,4 @@
-"""The step loop's cheaper I/O paths give what the plain ones gave (firmware_sim/mavlink/link.py, land_detector.py).
+"""The step loop's cheaper I/O paths give what the plain ones gave (firmware_sim/io/mavlink/link.py, land_detector.py).
 
 Real UDP sockets on loopback: a datagram sent there is in the receiver's queue when
 ``sendto`` returns, so "waiting before the step" is deterministic here.
@@ -14,12 +14,12 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from firmware_sim.land_detector import LandDetector, LandDetectorParams, LandState
-from firmware_sim.mavlink.link import InputPoller, LinkConfig, MavlinkLink
-from firmware_sim.mavlink.signing import signing_timestamp
-from firmware_sim.rotations import quaternion_rows
-from uavm_sitl.params import ParamSet
-from uavm_sitl.protocol.dialect import load_dialect
+from firmware_sim.core.land_detector import LandDetector, LandDetectorParams, LandState
+from firmware_sim.io.mavlink.link import InputPoller, LinkConfig, MavlinkLink
+from uavm_sitl.contracts.protocol.signing import signing_timestamp
+from uavm_sitl.contracts.rotations import quaternion_rows
+from uavm_sitl.contracts.params import ParamSet
+from uavm_sitl.contracts.protocol.dialect import load_dialect
 
 M = load_dialect()
 

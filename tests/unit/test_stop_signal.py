@@ -9,7 +9,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from firmware_sim.node import _StopSignal
+from firmware_sim.io.node import _StopSignal
 
 
 @pytest.fixture

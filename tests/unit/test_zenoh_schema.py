@@ -9,15 +9,15 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from firmware_sim.zenoh_publisher import (
+from firmware_sim.io.zenoh_publisher import (
     MAX_BATCH_STEPS,
     ZenohSettings,
     batch_steps_for,
     check_settings,
 )
-from uavm_sitl.errors import ProtocolError, UavmError
-from uavm_sitl.protocol import zenoh_schema as zs
-from uavm_sitl.protocol.zenoh_schema import (
+from uavm_sitl.contracts.errors import ProtocolError, UavmError
+from uavm_sitl.contracts.protocol import zenoh_schema as zs
+from uavm_sitl.contracts.protocol.zenoh_schema import (
     CommandWrenchSample,
     Kind,
     PassivitySample,

@@ -1,4 +1,4 @@
-"""uavm_sitl.zenoh_security: access and credentials files, the ACL and config builders (no network)."""
+"""uavm_sitl.transport.zenoh_security: access and credentials files, the ACL and config builders (no network)."""
 
 from __future__ import annotations
 
@@ -10,10 +10,10 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from firmware_sim.node import config_from_args
-from firmware_sim.zenoh_publisher import check_settings
-from uavm_sitl.errors import UavmError
-from uavm_sitl.zenoh_security import (
+from firmware_sim.io.node import config_from_args
+from firmware_sim.io.zenoh_publisher import check_settings
+from uavm_sitl.contracts.errors import UavmError
+from uavm_sitl.transport.zenoh_security import (
     Credentials,
     apply,
     dictionary_text,

@@ -8,7 +8,7 @@ from types import ModuleType
 
 import pytest
 
-from uavm_sitl.protocol import dialect as dialect_mod
+from uavm_sitl.contracts.protocol import dialect as dialect_mod
 
 
 @pytest.fixture(scope="session")

@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from firmware_sim import rotations as sim_rotations
-from uavm_sitl.protocol import frames as fr
+from uavm_sitl.contracts import rotations as sim_rotations
+from uavm_sitl.contracts.protocol import frames as fr
 
 # Explicit permutation matrices, written out independently of frames.py.
 T_NED_ENU = np.array([[0, 1, 0], [1, 0, 0], [0, 0, -1]], dtype=float)

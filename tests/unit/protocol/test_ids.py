@@ -7,7 +7,7 @@ from types import ModuleType
 
 import pytest
 
-from uavm_sitl.protocol.dialect import dialect_xml_text, pymavlink_xml_dir
+from uavm_sitl.contracts.protocol.dialect import dialect_xml_text, pymavlink_xml_dir
 
 UAVM_RANGE = range(56000, 56010)
 #: Our entries of enums that other dialects define too, and the range reserved for them.

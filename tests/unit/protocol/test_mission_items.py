@@ -1,4 +1,4 @@
-"""The shared MISSION_ITEM_INT fields (uavm_sitl/protocol/mission_items.py): plain values, two equalities, the real wire."""
+"""The shared MISSION_ITEM_INT fields (uavm_sitl/contracts/protocol/mission_items.py): plain values, two equalities, the real wire."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from uavm_sitl.protocol.mission_items import (
+from uavm_sitl.contracts.protocol.mission_items import (
     FRAMES_OF,
     GLOBAL_FRAMES,
     INT32_MAX,

@@ -9,9 +9,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from uavm_sitl.errors import ParameterError
-from uavm_sitl.params import PARAMETERS, Param
-from uavm_sitl.protocol import param_codec as pc
+from uavm_sitl.contracts.errors import ParameterError
+from uavm_sitl.contracts.params import PARAMETERS, Param
+from uavm_sitl.contracts.protocol import param_codec as pc
 
 FLOAT_PARAMS = [p for p in PARAMETERS.values() if p.type == "float"]
 INT_PARAMS = [p for p in PARAMETERS.values() if p.type == "int"]

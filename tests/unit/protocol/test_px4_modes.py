@@ -8,9 +8,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from uavm_sitl.errors import UavmError
-from uavm_sitl.errors import UnknownModeError
-from uavm_sitl.protocol.px4_modes import (
+from uavm_sitl.contracts.errors import UavmError
+from uavm_sitl.contracts.errors import UnknownModeError
+from uavm_sitl.contracts.protocol.px4_modes import (
     MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
     MAV_MODE_FLAG_SAFETY_ARMED,
     Px4Mode,

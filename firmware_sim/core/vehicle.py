@@ -1,0 +1,388 @@
+"""One control step of the UAV-M: sense -> control -> environment -> dynamics. No I/O, no clock.
+
+The vehicle owns the plant state (q, v), the three controllers, the PO/PC ports,
+the port-energy meters and the environment. :meth:`Vehicle.step` applies one
+set-point for one dT and returns everything the step computed, for telemetry
+and recording. The node (firmware_sim.io.node) and the scenario runner wrap this
+class; neither the controllers nor the dynamics know about them.
+
+Ground and arming (the node's ``--start ground``; the paper's scenarios use neither):
+
+- ``Vehicle(..., ground=True)`` adds the plane z = 0 of {g} under the landing gear
+  (:mod:`firmware_sim.core.ground`); its wrench enters the dynamics as a fuselage wrench.
+  ``start="ground"`` rests the vehicle on its gear at static equilibrium with the arm
+  stowed (:data:`~firmware_sim.core.model.X_E_STOWED`); ``start="hover"`` places it in the air.
+- ``VehicleSetpoint.armed = False`` stops the rotor: f_th = 0 and tau_uav = 0. The arm is
+  powered separately and keeps holding x_e. While disarmed the UAV controller is reset
+  every step (w_f^ref = w_f, empty integral: arming is bumpless) and the z and omega
+  ports are not observed: no power crosses them (their effort is zero), so E_obs holds
+  and D^pc = 0 (observing the gravity-free effort -g_t,z v_f,z of PO_OBS_GRAV = 0 on a
+  parked vehicle would book energy that no controller exchanged).
+- While armed and any gear point touches the ground, the controller's integrators (the
+  position integral of eq. 19 and w_f^ref of eq. 17) are held: the gear closes the loop
+  they integrate around, so they would wind up against it (PX4 freezes its integrators
+  on maybe-landed likewise). The proportional paths act as usual.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from uavm_sitl.contracts.errors import ScenarioError, SimulationError
+
+from firmware_sim.core.control.compliance import ComplianceController, ComplianceGains
+from firmware_sim.core.control.passivity import PassivityPort, PortOutput
+from firmware_sim.core.control.ports import PortEnergies
+from firmware_sim.core.control.uav import UavCommand, UavController, UavGains, UavSetpoint, UavState, z_spring_energy
+from firmware_sim.core.dynamics import DragCoefficients, Dynamics
+from firmware_sim.core.environment import Environment, make_environment
+from firmware_sim.core.ground import GearContact, GearParams, Ground, rest_pose
+from firmware_sim.core.kinematics import Sensed, sense
+from firmware_sim.core.model import (
+    ARM_LINK_RADIUS,
+    ARM_OUTLINE_FRAMES,
+    NOMINAL_ARM_Q,
+    STOWED_ARM_Q,
+    X_E_INITIAL,
+    X_E_STOWED,
+    UavmModel,
+    arm_lowest_point,
+    arm_outline_world,
+    configuration,
+    solve_arm_ik,
+    uav_pose,
+)
+from uavm_sitl.contracts.rotations import mat3_T_vec
+
+Array = NDArray[np.float64]
+
+StartKind = Literal["hover", "ground"]
+START_KINDS: tuple[StartKind, ...] = ("hover", "ground")
+GROUND_MAX_DT = 1e-3  # s: the GND_*/GEAR_* bounds keep the contact stable up to this step (firmware_sim/core/ground.py)
+
+
+@dataclass(frozen=True)
+class VehicleSetpoint:
+    """UAV position/yaw in {g} and end-effector pose x_e^des in {f} (m, rad); ``armed``: the rotor runs."""
+
+    uav: UavSetpoint
+    x_e: Array
+    armed: bool = True
+
+
+@dataclass(slots=True)
+class StepRecord:
+    """Everything one step computed; the state is the one at the start of the step (time ``t``).
+
+    Read-only by convention (not frozen: a frozen dataclass costs microseconds per step to build).
+    """
+
+    t: float
+    sensed: Sensed
+    uav: UavCommand
+    f_th: float  # N, thrust sent (after the PC)
+    tau_uav: Array  # N*m, torque sent (after the PC)
+    tau_m: Array  # N*m, joint torques sent
+    spring_energy: float  # J, energy in the compliance spring
+    D_z_pc: float
+    D_w_pc: float
+    E_obs_z: float  # J
+    E_obs_w: float  # J
+    pc_z_active: bool
+    pc_w_active: bool
+    contact_force: Array  # N, {g}, the environment's force on {e}
+    ports: PortEnergies  # J, after this step (a snapshot)
+    eta_m: Array  # (N x3, N*m x3) compliance wrench on {e} in {f} (eq. 26, without g_m)
+    ground_wrench: Array  # (N x3, N*m x3) the ground's body wrench on {f} about its origin, in {f}
+    gear_contact: bool  # some gear point touches the ground (weight on gear)
+    gear_force: float  # N, sum of the gear's normal forces
+    arm_clearance: float  # m, the arm's lowest point above the ground; inf without a ground or when far above it
+    armed: bool  # the rotor ran in this step
+
+
+class Vehicle:
+    """The simulated UAV-M with its onboard controllers."""
+
+    def __init__(
+        self,
+        uavm: UavmModel,
+        params: Mapping[str, float],
+        environment: str = "none",
+        position: Array | None = None,
+        rpy: Array | None = None,
+        x_e: Array | None = None,
+        ground: bool = False,
+        start: StartKind = "hover",
+    ) -> None:
+        """Build the vehicle at rest at its start pose.
+
+        ``ground``: the plane z = 0 of {g} under the landing gear (GEAR_*, GND_* parameters);
+        without it (the default) only the environment touches the vehicle.
+        ``start="hover"``: {f} at ``position`` (m, {g}; default the origin, or SIM_HOVER_ALT above
+        the ground with ``ground``) with attitude ``rpy`` and the arm at ``x_e`` (default
+        X_E_INITIAL); with ``ground`` the gear and the arm must be above the ground.
+        ``start="ground"`` (needs ``ground``): resting on the gear at static equilibrium, the arm
+        stowed at X_E_STOWED; ``position`` is the point of the ground under {f} (its z must be 0),
+        ``rpy`` may only give the yaw, and ``x_e`` must be None (or X_E_STOWED).
+        Raises ScenarioError for an unknown or inconsistent start.
+        """
+        self.uavm = uavm
+        self.dt = float(params["SIM_DT"])
+        drag = DragCoefficients(params["SIM_DRAG_XY"], params["SIM_DRAG_Z"], params["SIM_DRAG_ROT"])
+        rotor = np.array([params["SIM_ROTOR_J_SH"]] * 4 + [params["SIM_ROTOR_J_WR"]] * 2)
+        self.dynamics = Dynamics(
+            uavm, drag, gravity=params["SIM_GRAVITY"], rotor_inertia=rotor, joint_damping=params["SIM_JOINT_DAMP"]
+        )
+        self.data = self.dynamics.model.createData()
+        self._model, self._ee_frame_id, self._mass = self.dynamics.model, uavm.ee_frame_id, uavm.total_mass
+        if start not in START_KINDS:
+            raise ScenarioError(f"unknown start {start!r}; choose one of {', '.join(START_KINDS)}")
+        if ground and self.dt > GROUND_MAX_DT:
+            raise ScenarioError(f"the ground contact needs SIM_DT <= {GROUND_MAX_DT} s, got {self.dt}")
+        self.ground: Ground | None = Ground(GearParams.from_params(params)) if ground else None
+        if start == "ground":
+            self.q = _ground_start(uavm, params, self.ground, position, rpy, x_e)
+        else:
+            if position is None and ground:
+                position = np.array((0.0, 0.0, params["SIM_HOVER_ALT"]))
+            x_e = X_E_INITIAL if x_e is None else np.asarray(x_e, dtype=float)
+            seed = STOWED_ARM_Q if np.allclose(x_e, X_E_STOWED) else NOMINAL_ARM_Q
+            self.q = configuration(
+                np.zeros(3) if position is None else position,
+                np.zeros(3) if rpy is None else rpy,
+                solve_arm_ik(uavm, x_e, seed=seed),
+            )
+            if self.ground is not None:
+                _check_above_ground(uavm, self.ground, self.q)
+        self._arm_outline, self._arm_reach = _arm_outline_points(uavm)
+        self.v = np.zeros(uavm.nv)
+        self.time = 0.0
+        self.step_count = 0
+        self.observe_gravity = bool(params["PO_OBS_GRAV"])
+        self.credit_setpoints = bool(params["PO_SP_CREDIT"])
+
+        self.uav_controller = UavController(UavGains.from_params(params))
+        self.compliance = ComplianceController(ComplianceGains.from_params(params))
+        pc_dt = params["PO_DT"] or self.dt
+        self.port_z = PassivityPort(params["PO_EZ0"], pc_dt, bool(params["PC_Z_EN"]), params["PC_Z_DMAX"])
+        self.port_w = PassivityPort(params["PO_EW0"], pc_dt, bool(params["PC_W_EN"]), params["PC_W_DMAX"])
+        self.ports = PortEnergies()
+
+        sensed = self.sense()
+        self.environment: Environment = make_environment(environment, params, sensed.r_e)
+        self.uav_controller.reset(self._uav_state(sensed))
+        self._uav_setpoint = sensed.r_f.copy()  # before any set-point, the vehicle holds where it is
+        self._uav_setpoint_values = self._uav_setpoint.tolist()
+
+    def sense(self) -> Sensed:
+        return sense(self._model, self._ee_frame_id, self.data, self.q, self.v)
+
+    def _arm_clearance(self, s: Sensed) -> float:
+        """m: the arm's lowest point above the ground (capsules of ARM_LINK_RADIUS), inf when out of reach.
+
+        From this step's kinematics: the pose of {f}, gT_e and the joint placements that
+        :func:`sense` left in ``self.data``.
+        """
+        if s.r_f.item(2) > self._arm_reach:
+            return math.inf
+        outline = self._arm_outline
+        lowest = s.r_e.item(2) if outline.tool else math.inf
+        if outline.on_fuselage:
+            z_f = s.r_f.item(2)
+            R20, R21, R22 = s.R_f[2].tolist()
+            for x, y, z in outline.on_fuselage:
+                lowest = min(lowest, z_f + R20 * x + R21 * y + R22 * z)
+        oMi = self.data.oMi
+        for joint in outline.joint_origins:
+            lowest = min(lowest, oMi[joint].translation.item(2))
+        for joint, point in outline.elsewhere:
+            lowest = min(lowest, float(oMi[joint].act(point)[2]))
+        return lowest - ARM_LINK_RADIUS
+
+    def _uav_state(self, s: Sensed) -> UavState:
+        # positional, in field order: r_f, R_f, phi_f, v_f, w_f, mass, com_f, g_tz, g_r
+        gravity = s.gravity
+        return UavState(s.r_f, s.R_f, s.phi_f, s.v_f, s.w_f, self._mass, s.com_f, gravity.item(2), gravity[3:6])
+
+    def _credit_setpoint_change(self, s: Sensed, position: Array) -> None:
+        # fast path of np.array_equal(position, self._uav_setpoint) (the nesting of tolist() encodes the shape)
+        if isinstance(position, np.ndarray) and position.tolist() == self._uav_setpoint_values:
+            return
+        if np.array_equal(position, self._uav_setpoint):
+            return
+        if self.credit_setpoints:
+            gains = self.uav_controller.gains
+            before = z_spring_energy(gains, s.r_f - self._uav_setpoint)
+            after = z_spring_energy(gains, s.r_f - position)
+            self.port_z.credit(after - before)
+        self._uav_setpoint = np.array(position, dtype=float)
+        self._uav_setpoint_values = self._uav_setpoint.tolist()
+
+    def step(self, setpoint: VehicleSetpoint) -> StepRecord:
+        """Advance the vehicle by one control period dT under ``setpoint``."""
+        dt = self.dt
+        s = sense(self._model, self._ee_frame_id, self.data, self.q, self.v)
+        armed = setpoint.armed
+        ground = self.ground
+        gear = _NO_GROUND if ground is None else ground.contact(s.r_f, s.R_f, s.v_f, s.w_f)
+        self._credit_setpoint_change(s, setpoint.uav.position)
+        controller = self.uav_controller
+        state = self._uav_state(s)
+        held = (controller.w_ref, controller.position_integral) if gear.points_in_contact else None
+        uav = controller.update(state, setpoint.uav, dt)
+        if not armed:
+            controller.reset(state)  # nothing to integrate with the rotor stopped; arming is bumpless
+        elif held is not None:
+            controller.w_ref, controller.position_integral = held  # no wind-up against the ground
+        gravity = s.gravity.tolist()
+        _, _, v_fz, w0, w1, w2 = s.xi_q[:6].tolist()  # V_f = (v_f, w_f)
+
+        if armed:
+            # body-z port (f_th, v_f,z), eq. (24)
+            g_tz = 0.0 if self.observe_gravity else gravity[2]
+            z = self.port_z.observe((uav.f_th - g_tz) * v_fz, v_fz * v_fz)
+            f_th = uav.f_th - z.damping * v_fz
+
+            # rotational port (tau_uav, w_f), eq. (25)
+            g0, g1, g2 = (0.0, 0.0, 0.0) if self.observe_gravity else gravity[3:6]
+            t0, t1, t2 = uav.tau_uav.tolist()
+            w = self.port_w.observe((t0 - g0) * w0 + (t1 - g1) * w1 + (t2 - g2) * w2, w0 * w0 + w1 * w1 + w2 * w2)
+            D_w_pc = w.damping
+            tau_uav_values = (t0 - D_w_pc * w0, t1 - D_w_pc * w1, t2 - D_w_pc * w2)
+        else:  # rotor stopped: no power crosses either port, the observers hold
+            z = PortOutput(0.0, self.port_z.observed_energy, False)
+            w = PortOutput(0.0, self.port_w.observed_energy, False)
+            f_th, tau_uav_values = 0.0, (0.0, 0.0, 0.0)
+
+        arm = self.compliance.update(s.x_e, s.xdot_e, setpoint.x_e, s.J_eq, s.T, s.gravity[6:])
+        tau_b = np.array((0.0, 0.0, f_th, *tau_uav_values, *arm.tau_m.tolist()))  # (0, 0, f_th, tau_uav, tau_m)
+        tau_uav = tau_b[3:6]
+        self.ports.update(f_th, v_fz, tau_uav, s.w_f, arm.tau_m, arm.tau_spring_damper, s.qdot_m, dt)
+
+        contact = self.environment.force(s.r_e, s.v_e_world)
+        ee_wrench = np.array((*mat3_T_vec(s.R_e.tolist(), contact.tolist()), 0.0, 0.0, 0.0))  # (eR_g f, 0)
+        ground_wrench = None if ground is None else gear.wrench
+        q, v = self.dynamics.step(self.q, self.v, tau_b, ee_wrench, dt, ground_wrench)
+        if not _all_finite(q.tolist() + v.tolist()):
+            raise SimulationError(f"non-finite state at t = {self.time:.3f} s; the run diverged")
+
+        # positional, in field order (keyword matching costs ~0.5 us for 15 fields)
+        record = StepRecord(
+            self.time,  # t
+            s,  # sensed
+            uav,
+            f_th,
+            tau_uav,
+            arm.tau_m,
+            arm.spring_energy,
+            z.damping,  # D_z_pc
+            w.damping,  # D_w_pc
+            z.observed_energy,  # E_obs_z
+            w.observed_energy,  # E_obs_w
+            z.active,  # pc_z_active
+            w.active,  # pc_w_active
+            contact,  # contact_force
+            self.ports.snapshot(),  # ports
+            arm.eta_m,
+            gear.wrench,  # ground_wrench
+            gear.points_in_contact > 0,  # gear_contact
+            gear.normal_force,  # gear_force
+            math.inf if ground is None else self._arm_clearance(s),  # arm_clearance
+            armed,
+        )
+        self.q, self.v = q, v
+        self.step_count += 1
+        self.time = self.step_count * dt
+        return record
+
+
+_NO_GROUND = GearContact(np.zeros(6), 0.0, 0, 0.0, 0)  # read-only: shared by every step without a ground
+
+
+def _all_finite(values: list[float]) -> bool:
+    """np.all(np.isfinite(values)), without numpy's reduction overhead on short vectors."""
+    return all(map(math.isfinite, values))
+
+
+def _ground_start(
+    uavm: UavmModel,
+    params: Mapping[str, float],
+    ground: Ground | None,
+    position: Array | None,
+    rpy: Array | None,
+    x_e: Array | None,
+) -> Array:
+    """q resting on the gear at static equilibrium with the arm stowed (see :class:`Vehicle`)."""
+    if ground is None:
+        raise ScenarioError("a ground start needs the ground (ground=True)")
+    where = np.zeros(3) if position is None else np.asarray(position, dtype=float)
+    attitude = np.zeros(3) if rpy is None else np.asarray(rpy, dtype=float)
+    if where.shape != (3,) or not np.all(np.isfinite(where)) or where[2] != 0.0:
+        raise ScenarioError(f"a ground start takes the point of the ground under the UAV (z = 0), got {position}")
+    if attitude.shape != (3,) or not np.all(np.isfinite(attitude)) or attitude[0] != 0.0 or attitude[1] != 0.0:
+        raise ScenarioError(f"a ground start takes a yaw only (roll = pitch = 0), got rpy = {rpy}")
+    if x_e is not None and not np.allclose(x_e, X_E_STOWED):
+        raise ScenarioError("a ground start stows the arm: leave x_e out")
+    q_m = solve_arm_ik(uavm, X_E_STOWED, seed=STOWED_ARM_Q)
+    weight = uavm.total_mass * float(params["SIM_GRAVITY"])
+    try:
+        z, roll, pitch = rest_pose(ground.gear, weight, uavm.com_in_fuselage(q_m), float(attitude[2]))
+    except ValueError as exc:
+        raise ScenarioError(f"cannot rest on the gear: {exc}") from None
+    return configuration(np.array((where[0], where[1], z)), np.array((roll, pitch, attitude[2])), q_m)
+
+
+def _check_above_ground(uavm: UavmModel, ground: Ground, q: Array) -> None:
+    """ScenarioError unless the gear and the arm of a hover start are above the ground."""
+    r_f, R_f = uav_pose(q)
+    gear = min(ground.heights(r_f, R_f))
+    arm = arm_lowest_point(uavm, uavm.create_data(), q)
+    if gear <= 0.0 or arm <= 0.0:
+        raise ScenarioError(
+            f"the hover start at z = {q[2]:.3f} m puts the {'gear' if gear <= 0.0 else 'arm'} below the ground "
+            f"(gear {gear:.3f} m, arm {arm:.3f} m): start higher, or use the ground start"
+        )
+
+
+@dataclass(frozen=True)
+class _ArmOutline:
+    """Where each :data:`ARM_OUTLINE_FRAMES` origin is found in a step, sorted for speed."""
+
+    on_fuselage: tuple[tuple[float, float, float], ...]  # m, fixed in {f}
+    joint_origins: tuple[int, ...]  # joint ids whose origin is the point
+    elsewhere: tuple[tuple[int, Array], ...]  # (joint id, point in the joint's frame)
+    tool: bool  # the origin of {e} is one of them
+
+
+def _arm_outline_points(uavm: UavmModel) -> tuple[_ArmOutline, float]:
+    """The arm's outline points and its reach (m): no outline point is farther from the origin of {f}.
+
+    The reach is the mount's distance plus the (rigid) lengths between consecutive outline
+    frames, plus the radius.
+    """
+    model = uavm.model
+    on_fuselage, joint_origins, elsewhere, tool = [], [], [], False
+    for name in ARM_OUTLINE_FRAMES:
+        frame_id = model.getFrameId(name)
+        frame = model.frames[frame_id]
+        offset = np.array(frame.placement.translation)
+        joint = int(frame.parentJoint)
+        if frame_id == uavm.ee_frame_id:
+            tool = True
+        elif joint == 1:  # the free-flyer root: fixed on the fuselage
+            x, y, z = offset.tolist()
+            on_fuselage.append((x, y, z))
+        elif not offset.any():
+            joint_origins.append(joint)
+        else:
+            elsewhere.append((joint, offset))
+    world = arm_outline_world(uavm, uavm.create_data(), configuration(np.zeros(3), np.zeros(3), np.zeros(6)))
+    reach = float(np.linalg.norm(world[0]) + np.linalg.norm(np.diff(world, axis=0), axis=1).sum())
+    outline = _ArmOutline(tuple(on_fuselage), tuple(joint_origins), tuple(elsewhere), tool)
+    return outline, reach + ARM_LINK_RADIUS

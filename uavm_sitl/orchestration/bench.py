@@ -1,0 +1,126 @@
+"""``uavm-sitl bench``: the full control step against its Pinocchio floor, in one run.
+
+The floor is the bare Pinocchio work one step needs, called directly on the
+same model and state: joint Jacobians (with forward kinematics), the
+end-effector frame placement and Jacobian, the gravity vector, the centre of
+mass, ABA with an external force, and integrate. The step is
+:meth:`firmware_sim.core.vehicle.Vehicle.step` in the wall scenario (kinematics, UAV
+controller, both PO/PC ports, compliance controller, port energies,
+environment, dynamics). The two are timed alternately, ``repeats`` times each,
+and the medians are reported, so machine noise hits both alike.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from firmware_sim.core.control.uav import UavSetpoint
+from firmware_sim.core.model import load_model
+from firmware_sim.core.vehicle import Vehicle, VehicleSetpoint
+from uavm_sitl.contracts.params import ParamSet
+
+WARMUP_STEPS = 300
+
+
+def _time_steps(vehicle: Vehicle, setpoint: VehicleSetpoint, steps: int) -> float:
+    step = vehicle.step
+    started = time.perf_counter()
+    for _ in range(steps):
+        step(setpoint)
+    return (time.perf_counter() - started) / steps
+
+
+def _time_floor(vehicle: Vehicle, steps: int) -> float:
+    model = vehicle.dynamics.model
+    data = model.createData()
+    frame = vehicle.uavm.ee_frame_id
+    joint = model.frames[frame].parentJoint
+    q, v = vehicle.q.copy(), vehicle.v.copy()
+    tau = np.zeros(model.nv)
+    fext = pin.StdVec_Force()
+    for _ in range(model.njoints):
+        fext.append(pin.Force.Zero())
+    fext[joint] = pin.Force(np.array((1.0, 0.0, 0.0, 0.0, 0.0, 0.0)))
+    dv = v * vehicle.dt
+    started = time.perf_counter()
+    for _ in range(steps):
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacement(model, data, frame)
+        pin.getFrameJacobian(model, data, frame, pin.LOCAL)
+        pin.computeGeneralizedGravity(model, data, q)
+        pin.centerOfMass(model, data, q, False)
+        pin.aba(model, data, q, v, tau, fext)
+        pin.integrate(model, q, dv)
+    return (time.perf_counter() - started) / steps
+
+
+def bench_core(steps: int = 3000, repeats: int = 5) -> dict[str, Any]:
+    """Median µs per full step and per floor, their ratio and the real-time factor."""
+    params = ParamSet()
+    vehicle = Vehicle(load_model(), params, environment="wall")
+    setpoint = VehicleSetpoint(UavSetpoint(np.zeros(3)), np.array((0.6, 0.0, -0.75, 0.0, 0.0, 0.0)))
+    _time_steps(vehicle, setpoint, WARMUP_STEPS)
+    step_times, floor_times = [], []
+    for _ in range(repeats):
+        step_times.append(_time_steps(vehicle, setpoint, steps))
+        floor_times.append(_time_floor(vehicle, steps))
+    step_us = statistics.median(step_times) * 1e6
+    floor_us = statistics.median(floor_times) * 1e6
+    dt = vehicle.dt
+    return {
+        "step_us": round(step_us, 3),
+        "floor_us": round(floor_us, 3),
+        "ratio": round(step_us / floor_us, 3),
+        "real_time_factor": round(dt / (step_us * 1e-6), 2),
+        "control_rate_hz": 1.0 / dt,
+        "steps": steps,
+        "repeats": repeats,
+    }
+
+
+def bench_vehicle(sim_seconds: float = 20.0, runs: int = 3) -> dict[str, Any]:
+    """Real-time factor of ``firmware-sim --speed max`` with its telemetry going to listening sockets.
+
+    Each run starts a fresh vehicle process for ``sim_seconds`` of simulation
+    time; the factor is the simulation time over the wall time of its loop, as
+    the process reports on exit. The median of ``runs`` is returned with each run.
+    """
+    factors = [_vehicle_run(sim_seconds) for _ in range(runs)]
+    return {"vehicle_real_time_factor": round(statistics.median(factors), 2), "vehicle_runs": factors,
+            "vehicle_sim_seconds": sim_seconds}  # fmt: skip
+
+
+def _vehicle_run(sim_seconds: float) -> float:
+    import re
+    import socket
+    import subprocess
+    import sys
+    import tempfile
+
+    from uavm_sitl.transport.ports import free_layout
+
+    layout = free_layout()
+    listeners = []
+    for port in (layout.gcs_port, layout.api_remote):  # the ground tools' sockets, so every send is received
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
+        sock.bind(("127.0.0.1", port))
+        listeners.append(sock)
+    cmd = [sys.executable, "-m", "firmware_sim.io.node", *layout.args(), "--speed", "max", "--duration", str(sim_seconds)]
+    with tempfile.TemporaryFile(mode="w+") as err:
+        try:
+            result = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=err, timeout=600, check=False)
+        finally:
+            for sock in listeners:
+                sock.close()
+        err.seek(0)
+        log = err.read()
+    match = re.search(r"real-time factor ([0-9.]+)", log)
+    if result.returncode != 0 or match is None:
+        raise RuntimeError(f"firmware-sim failed (exit {result.returncode}): {log.strip()[-500:]}")
+    return float(match.group(1))

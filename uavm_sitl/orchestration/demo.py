@@ -1,0 +1,109 @@
+"""``uavm-sitl demo``: the paper's wall task flown end to end, vehicle process to report.
+
+1. starts ``firmware-sim --env wall`` (hover start, faster than real time) on free ports;
+2. starts ``uavm-gcs record`` on the vehicle's GCS link and its Zenoh streams;
+3. flies ``gcs/missions/wall.yaml`` with ``uavm-gcs mission run`` on the API link
+   (the UAV holds its hover point, the end-effector set-point steps 0.3 m into the
+   wall at global x = 0.4 m and is held, as the paper's Task 1);
+4. stops the recorder (SIGINT: it closes both files) and the vehicle;
+5. ``uavm-sitl report`` writes the paper-style figures and ``metrics.json``.
+
+Everything goes to a new folder ``runs/demo-<date>-<time>/`` under the current
+directory, whose path is printed at the end. Every process started is stopped,
+also on Ctrl-C or when a step fails (the step's output is then printed).
+"""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from contextlib import ExitStack
+from datetime import datetime
+from importlib import resources
+from pathlib import Path
+
+from uavm_sitl.contracts.errors import UavmError
+from uavm_sitl.orchestration.testing import RunningVehicle, running_vehicle
+
+#: The mission the demo flies (shipped with the ground client's package).
+MISSION = Path(str(resources.files("gcs") / "missions" / "wall.yaml"))
+STEP_TIMEOUT_S = 600.0  # wall seconds any step may take
+
+
+def new_run_dir(base: Path) -> Path:
+    """``base/runs/demo-YYYYmmdd-HHMMSS`` (a suffix if it exists), created."""
+    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
+    for n in range(100):
+        path = base / "runs" / (f"demo-{stamp}" if n == 0 else f"demo-{stamp}-{n}")
+        try:
+            path.mkdir(parents=True)
+            return path
+        except FileExistsError:
+            continue
+    raise UavmError(f"cannot create a run folder under {base / 'runs'}")
+
+
+def _gcs(*args: str) -> list[str]:
+    return [sys.executable, "-m", "gcs.cli", *args]
+
+
+def _run_step(name: str, cmd: Sequence[str], log: Path) -> None:
+    """Run one step to completion; UavmError with its output's tail when it fails."""
+    with log.open("w") as out:
+        result = subprocess.run(cmd, stdout=out, stderr=subprocess.STDOUT, timeout=STEP_TIMEOUT_S, check=False)
+    if result.returncode != 0:
+        tail = log.read_text().strip().splitlines()[-5:]
+        raise UavmError(f"demo: {name} failed (exit {result.returncode}): " + " | ".join(tail))
+
+
+def _start_recorder(vehicle: RunningVehicle, out: Path, log: Path) -> subprocess.Popen[bytes]:
+    cmd = _gcs("record", "--connect", vehicle.gcs_connect_url, "--zenoh", vehicle.zenoh_endpoint, "--out", str(out))
+    return subprocess.Popen(cmd, stdout=log.open("w"), stderr=subprocess.STDOUT)
+
+
+def _stop_recorder(recorder: subprocess.Popen[bytes]) -> int:
+    if recorder.poll() is None:
+        recorder.send_signal(signal.SIGINT)
+        try:
+            recorder.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            recorder.kill()
+            recorder.wait()
+    return int(recorder.returncode)
+
+
+def _wait_recording(recording: Path, recorder: subprocess.Popen[bytes], log: Path) -> None:
+    """Until the recorder receives the Zenoh streams, so the report sees the set-point step act."""
+    deadline = time.monotonic() + 30.0
+    while time.monotonic() < deadline:
+        if "zenoh: receiving" in log.read_text():
+            return
+        if recorder.poll() is not None:
+            raise UavmError(f"demo: the recorder stopped: {log.read_text().strip()[-500:]}")
+        time.sleep(0.05)  # polling a log file the recorder writes; the flight itself is timed in simulation time
+    raise UavmError(f"demo: the recorder did not start recording {recording}")
+
+
+def run_demo(base: Path, speed: str = "max") -> Path:
+    """Fly the demo; returns the run folder."""
+    run = new_run_dir(base)
+    recording = run / "flight.mcap"
+    with ExitStack() as stack:
+        vehicle = stack.enter_context(running_vehicle(env="wall", speed=speed, log_dir=run / "vehicle"))
+        print(f"uavm-sitl demo: vehicle up ({vehicle.ready_line.removeprefix('firmware-sim ready: ')})", flush=True)
+        recorder_log = run / "record.log"
+        recorder = _start_recorder(vehicle, recording, recorder_log)
+        stack.callback(_stop_recorder, recorder)
+        _wait_recording(recording, recorder, recorder_log)
+        print(f"uavm-sitl demo: recording to {recording}; flying {MISSION.name}", flush=True)
+        _run_step("mission run", _gcs("mission", "run", str(MISSION), "--connect", vehicle.api_url), run / "mission.log")
+        code = _stop_recorder(recorder)
+        if code != 0:
+            raise UavmError(f"demo: the recorder exited {code}: {recorder_log.read_text().strip()[-500:]}")
+    print("uavm-sitl demo: writing the report", flush=True)
+    report = [sys.executable, "-m", "uavm_sitl.orchestration.cli", "report", str(recording), "--out", str(run / "report"), "--scenario", "wall"]
+    _run_step("report", report, run / "report.log")
+    return run

@@ -1,0 +1,171 @@
+"""Run a scenario headless, in-process, and record every control step.
+
+The recording is columnar: one float64 array per column, one row per step of
+dT, column names carrying their unit (``uav_x_m``, ``E_obs_z_J``...). Frames:
+``uav_*`` in {g} (ENU), ``ee_*`` is x_e in {f}, ``ee_world_*`` in {g},
+``force_*`` is the environment's force on the end-effector in {g}.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from firmware_sim.core.control.uav import UavSetpoint
+from firmware_sim.core.model import UavmModel, load_model
+from firmware_sim.core.vehicle import StepRecord, Vehicle, VehicleSetpoint
+from uavm_sitl.contracts.errors import ScenarioError, SimulationError
+from uavm_sitl.contracts.params import ParamSet
+from uavm_sitl.orchestration.scenarios import Scenario
+
+Array = NDArray[np.float64]
+
+_XYZ = ("x", "y", "z")
+_RPY = ("roll", "pitch", "yaw")
+
+COLUMNS: tuple[str, ...] = (
+    "t_s",
+    *(f"uav_{a}_m" for a in _XYZ),
+    *(f"uav_{a}_rad" for a in _RPY),
+    *(f"uav_v{a}_body_mps" for a in _XYZ),
+    *(f"uav_w{a}_body_radps" for a in _XYZ),
+    *(f"uav_sp_{a}_m" for a in _XYZ),
+    *(f"ee_{a}_m" for a in _XYZ),
+    *(f"ee_{a}_rad" for a in _RPY),
+    *(f"ee_sp_{a}_m" for a in _XYZ),
+    *(f"ee_sp_{a}_rad" for a in _RPY),
+    *(f"ee_world_{a}_m" for a in _XYZ),
+    *(f"q{i}_rad" for i in range(1, 7)),
+    *(f"force_{a}_N" for a in _XYZ),
+    "f_th_N",
+    *(f"tau_uav_{a}_Nm" for a in _XYZ),
+    *(f"tau_m{i}_Nm" for i in range(1, 7)),
+    "E_obs_z_J",
+    "E_obs_w_J",
+    "E_z_budget_J",
+    "E_w_budget_J",
+    "D_z_pc_Nspm",
+    "D_w_pc_Nmsprad",
+    "pc_z_active",
+    "pc_w_active",
+    "spring_energy_J",
+    "port_energy_th_J",
+    "port_energy_uav_J",
+    "port_energy_m_J",
+    "port_energy_m_sd_J",
+    "sigma_min_J_eq",
+)
+INDEX: dict[str, int] = {name: i for i, name in enumerate(COLUMNS)}
+
+
+@dataclass
+class RunResult:
+    scenario: Scenario
+    params: ParamSet
+    series: dict[str, Array]
+    wall_time_s: float
+    stopped: str | None = None  # why the run ended early (Ctrl-C, divergence); None if it ran to the end
+
+
+def _row(record: StepRecord, setpoint: VehicleSetpoint, vehicle: Vehicle) -> list[float]:
+    s = record.sensed
+    p = record.ports
+    sigma = float(np.linalg.svd(s.J_eq, compute_uv=False)[-1])
+    return [
+        record.t,
+        *s.r_f,
+        *s.phi_f,
+        *s.v_f,
+        *s.w_f,
+        *setpoint.uav.position,
+        *s.x_e,
+        *setpoint.x_e,
+        *s.r_e,
+        *s.q_m,
+        *record.contact_force,
+        record.f_th,
+        *record.tau_uav,
+        *record.tau_m,
+        record.E_obs_z,
+        record.E_obs_w,
+        vehicle.port_z.threshold,
+        vehicle.port_w.threshold,
+        record.D_z_pc,
+        record.D_w_pc,
+        float(record.pc_z_active),
+        float(record.pc_w_active),
+        record.spring_energy,
+        p.port_energy_th,
+        p.port_energy_uav,
+        p.port_energy_m,
+        p.port_energy_m_spring_damper,
+        sigma,
+    ]
+
+
+def run_scenario(
+    scenario: Scenario,
+    params: ParamSet | None = None,
+    duration_s: float | None = None,
+    progress: Callable[[float], None] | None = None,
+    uavm: UavmModel | None = None,
+) -> RunResult:
+    """Fly ``scenario`` for ``duration_s`` (default: the scenario's) and record every step.
+
+    ``progress`` is called with the simulated time about every 0.1 s of simulation.
+    Ctrl-C or a diverging simulation end the run early: the steps recorded so far
+    are returned, with the reason in ``stopped``.
+    """
+    params = params.copy() if params is not None else ParamSet()
+    duration = scenario.duration_s if duration_s is None else float(duration_s)
+    if not np.isfinite(duration) or duration <= 0.0:
+        raise ScenarioError(f"--duration must be a positive number of seconds, got {duration_s}")
+    uavm = uavm or load_model()
+    vehicle = Vehicle(
+        uavm,
+        params,
+        environment=scenario.environment,
+        position=np.array(scenario.initial_position, dtype=float),
+        x_e=np.array(scenario.initial_x_e, dtype=float),
+    )
+    dt = vehicle.dt
+    steps = int(round(duration / dt))
+    table = np.empty((steps, len(COLUMNS)))
+    report_every = max(1, int(round(0.1 / dt)))
+    started = time.perf_counter()
+    setpoint = _vehicle_setpoint(scenario, 0.0)
+    next_change = _next_change(scenario, 0.0)
+    done, stopped = 0, None
+    try:
+        for k in range(steps):
+            t = k * dt
+            if next_change is not None and t >= next_change - 1e-12:
+                setpoint = _vehicle_setpoint(scenario, t)
+                next_change = _next_change(scenario, t)
+            record = vehicle.step(setpoint)
+            table[k] = _row(record, setpoint, vehicle)
+            done = k + 1
+            if progress is not None and k % report_every == 0:
+                progress(t)
+    except KeyboardInterrupt:
+        stopped = f"interrupted at t = {done * dt:.3f} s"
+    except SimulationError as exc:
+        stopped = str(exc)
+    wall = time.perf_counter() - started
+    series = {name: table[:done, i].copy() for i, name in enumerate(COLUMNS)}
+    return RunResult(scenario=scenario, params=params, series=series, wall_time_s=wall, stopped=stopped)
+
+
+def _vehicle_setpoint(scenario: Scenario, t: float) -> VehicleSetpoint:
+    sp = scenario.setpoints_at(t)
+    return VehicleSetpoint(UavSetpoint(sp.uav_position, sp.uav_yaw), sp.x_e)
+
+
+def _next_change(scenario: Scenario, t: float) -> float | None:
+    later = [c for c in scenario.change_times() if c > t + 1e-12]
+    return min(later) if later else None
+

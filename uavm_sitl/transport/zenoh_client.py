@@ -1,0 +1,257 @@
+"""Receive a vehicle's Zenoh telemetry as typed samples, for tests, the ground client and scripts.
+
+Keys, payloads and sample classes are those of :mod:`uavm_sitl.contracts.protocol.zenoh_schema`.
+
+- :func:`open_session` (endpoint) -> ``zenoh.Session``: a peer (default) or
+  client session that connects to ``endpoint`` only (the vehicle's ``zenoh
+  listen`` endpoint from its readiness line, or a router), listens on nothing
+  and does no multicast scouting. Raises :class:`~uavm_sitl.contracts.errors.UavmError`
+  if the endpoint cannot be reached within ``timeout_s`` (wall time).
+  ``credentials`` (:class:`~uavm_sitl.transport.zenoh_security.Credentials`, from
+  :func:`~uavm_sitl.transport.zenoh_security.load_credentials`): the user and password a
+  vehicle started with ``--zenoh-auth`` (or its router) asks for; without them,
+  or with wrong ones, zenoh refuses the connection and this raises.
+- :func:`subscribe` (session or endpoint, sysid, callback, credentials=None) -> :class:`Subscription`:
+  ``callback(sample)`` for every decoded sample, in sequence order per key, on
+  a zenoh thread. A payload that does not decode goes to ``on_error(key, exc)``
+  (default: logged as an error), never to the callback.
+- :class:`TelemetryStream`: the same into a bounded queue, read with
+  :meth:`~TelemetryStream.get` (wall-time timeout) or by iteration. When the
+  queue is full the zenoh thread waits, which back-pressures the vehicle
+  (its publishers use congestion control BLOCK): samples are delayed, never
+  dropped.
+
+Close what you open (``with`` works): zenoh 1.x can hang interpreter exit while
+a Python callback is still declared, so everything opened here is also closed
+at exit.
+
+Example::
+
+    from uavm_sitl.transport.zenoh_client import TelemetryStream
+    with TelemetryStream("tcp/127.0.0.1:40123", sysid=1) as stream:
+        for sample in stream:
+            print(type(sample).__name__, sample.step, sample.t)
+"""
+
+from __future__ import annotations
+
+import atexit
+import logging
+import queue
+import threading
+from collections.abc import Callable, Iterable, Iterator
+from types import TracebackType
+from typing import Any, Self
+
+from uavm_sitl.contracts.errors import ProtocolError, UavmError
+from uavm_sitl.contracts.protocol.zenoh_schema import Kind, Sample, check_endpoint, decode, key_of
+from uavm_sitl.transport.zenoh_security import Credentials, apply, subscriber_entries
+
+__all__ = ["ALL_KINDS", "Subscription", "TelemetryStream", "open_session", "subscribe"]
+
+ALL_KINDS: tuple[Kind, ...] = tuple(Kind)
+DEFAULT_CONNECT_TIMEOUT_S = 5.0
+DEFAULT_QUEUE_SAMPLES = 1 << 16  # per stream; a full queue back-pressures the vehicle
+_PUT_RETRY_S = 0.1  # the callback re-checks for close this often while the queue is full
+
+_log = logging.getLogger("uavm_sitl.zenoh")
+_open_subscriptions: set[Subscription] = set()  # closed at exit; a subscription lives until closed
+
+ErrorHandler = Callable[[str, ProtocolError], None]
+
+
+def _import_zenoh() -> Any:
+    try:
+        import zenoh
+    except ImportError:
+        raise UavmError("zenoh is not installed: pip install 'eclipse-zenoh>=1,<2'") from None
+    return zenoh
+
+
+def open_session(
+    endpoint: str,
+    *,
+    mode: str = "peer",
+    timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S,
+    credentials: Credentials | None = None,
+) -> Any:
+    """A zenoh session connected to ``endpoint`` (e.g. ``tcp/127.0.0.1:40123``); UavmError if unreachable or refused."""
+    check_endpoint(endpoint)
+    if mode not in ("peer", "client"):
+        raise UavmError(f"mode must be 'peer' or 'client', got {mode!r}")
+    zenoh = _import_zenoh()
+    conf = zenoh.Config()
+    conf.insert_json5("mode", f'"{mode}"')
+    conf.insert_json5("connect/endpoints", f'["{endpoint}"]')
+    conf.insert_json5("connect/exit_on_failure", "true")
+    conf.insert_json5("connect/timeout_ms", str(max(1, round(timeout_s * 1000))))
+    conf.insert_json5("listen/endpoints", "[]")
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    apply(conf, subscriber_entries(credentials))
+    try:
+        return zenoh.open(conf)
+    except Exception as exc:  # noqa: BLE001 - zenoh.ZError, re-raised as a user error
+        # zenoh says the same for a refused handshake as for nobody listening: name both causes
+        why = (f" (refused as user {credentials.user!r}? check the password, or the vehicle's --zenoh-auth subscribers)"
+               if credentials is not None else " (a vehicle with --zenoh-auth accepts only subscribers with credentials)")
+        raise UavmError(f"zenoh: cannot connect to {endpoint}: {exc}{why}") from None
+
+
+def _log_error(key: str, exc: ProtocolError) -> None:
+    _log.error("zenoh: undecodable payload on %s: %s", key, exc)
+
+
+class Subscription:
+    """Subscribers on a vehicle's keys; :meth:`close` undeclares them (and closes the session if it opened it)."""
+
+    def __init__(
+        self,
+        source: Any,
+        sysid: int,
+        callback: Callable[[Sample], None],
+        *,
+        kinds: Iterable[Kind] = ALL_KINDS,
+        on_error: ErrorHandler | None = None,
+        mode: str = "peer",
+        credentials: Credentials | None = None,
+    ) -> None:
+        kinds = tuple(Kind(k) for k in kinds)
+        keys = [key_of(kind, sysid) for kind in kinds]  # validates sysid before anything opens
+        self.sysid = sysid
+        self._owns_session = isinstance(source, str)
+        self.session = open_session(source, mode=mode, credentials=credentials) if isinstance(source, str) else source
+        self._callback = callback
+        self._on_error = on_error or _log_error
+        self._lock = threading.Lock()
+        self.closed = False
+        self._subscribers: list[Any] = []
+        try:
+            for kind, key in zip(kinds, keys, strict=True):
+                self._subscribers.append(self.session.declare_subscriber(key, self._handler(kind, key)))
+        except BaseException:
+            self.close()
+            raise
+        _open_subscriptions.add(self)
+
+    def _handler(self, kind: Kind, key: str) -> Callable[[Any], None]:
+        callback, on_error = self._callback, self._on_error
+
+        def handle(zsample: Any) -> None:
+            try:
+                samples = decode(zsample.payload.to_bytes(), kind)
+            except ProtocolError as exc:
+                on_error(key, exc)
+                return
+            for sample in samples:
+                callback(sample)
+
+        return handle
+
+    def close(self) -> None:
+        """Undeclare the subscribers; close the session if this opened it. Idempotent."""
+        with self._lock:
+            if self.closed:
+                return
+            self.closed = True
+        for subscriber in self._subscribers:
+            subscriber.undeclare()
+        self._subscribers.clear()
+        if self._owns_session:
+            self.session.close()
+        _open_subscriptions.discard(self)
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def subscribe(
+    source: Any,
+    sysid: int,
+    callback: Callable[[Sample], None],
+    *,
+    kinds: Iterable[Kind] = ALL_KINDS,
+    on_error: ErrorHandler | None = None,
+    mode: str = "peer",
+    credentials: Credentials | None = None,
+) -> Subscription:
+    """``callback(sample)`` for every sample of vehicle ``sysid``; ``source`` a zenoh Session or an endpoint."""
+    return Subscription(source, sysid, callback, kinds=kinds, on_error=on_error, mode=mode, credentials=credentials)
+
+
+class TelemetryStream:
+    """A vehicle's samples in a bounded queue (full: the vehicle is back-pressured, nothing is dropped)."""
+
+    def __init__(
+        self,
+        source: Any,
+        sysid: int,
+        *,
+        kinds: Iterable[Kind] = ALL_KINDS,
+        maxsize: int = DEFAULT_QUEUE_SAMPLES,
+        mode: str = "peer",
+        credentials: Credentials | None = None,
+    ) -> None:
+        self._queue: queue.Queue[Sample] = queue.Queue(maxsize)
+        self.errors: list[str] = []  # "key: reason" of every undecodable payload
+        self._closing = threading.Event()
+        self.subscription = Subscription(
+            source, sysid, self._put, kinds=kinds, on_error=self._error, mode=mode, credentials=credentials
+        )
+
+    @property
+    def session(self) -> Any:
+        return self.subscription.session
+
+    def _put(self, sample: Sample) -> None:
+        while not self._closing.is_set():
+            try:
+                self._queue.put(sample, timeout=_PUT_RETRY_S)
+                return
+            except queue.Full:
+                continue
+
+    def _error(self, key: str, exc: ProtocolError) -> None:
+        self.errors.append(f"{key}: {exc}")
+        _log_error(key, exc)
+
+    def get(self, timeout: float | None = None) -> Sample:
+        """The next sample; TimeoutError after ``timeout`` s of wall time without one."""
+        try:
+            return self._queue.get(timeout=timeout)
+        except queue.Empty:
+            raise TimeoutError(f"no Zenoh sample from vehicle {self.subscription.sysid} in {timeout} s") from None
+
+    def drain(self) -> list[Sample]:
+        """Every sample queued now, without waiting."""
+        out: list[Sample] = []
+        while True:
+            try:
+                out.append(self._queue.get_nowait())
+            except queue.Empty:
+                return out
+
+    def __iter__(self) -> Iterator[Sample]:
+        while True:
+            yield self.get()
+
+    def close(self) -> None:
+        """Stop receiving (queued samples stay readable with :meth:`drain`)."""
+        self._closing.set()
+        self.subscription.close()
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.close()
+
+
+@atexit.register
+def _close_all() -> None:
+    for subscription in list(_open_subscriptions):
+        subscription.close()
