@@ -130,8 +130,12 @@ def register(subparsers: Any, common: argparse.ArgumentParser) -> None:
                    help=f"flush both files every S s of wall time (default {DEFAULT_FLUSH_S:g})")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print the final summary as JSON")
     p.set_defaults(run=run_record)
-    moved = subparsers.add_parser("report", help="moved: uavm-sitl report RECORDING --out DIR", add_help=False)
+    moved = subparsers.add_parser("report", parents=[common], help="moved: uavm-sitl report RECORDING --out DIR",
+                                  description="The report of a recording is `uavm-sitl report RECORDING --out DIR`.")  # fmt: skip
     moved.add_argument("rest", nargs=argparse.REMAINDER)
+    for option in ("--out", "--scenario", "--duration", "--run", "--set"):  # the report's own options, in any order
+        moved.add_argument(option, help=argparse.SUPPRESS)
+    moved.add_argument("--json", action="store_true", help=argparse.SUPPRESS)
     moved.set_defaults(run=_report_moved)
 
 

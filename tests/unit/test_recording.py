@@ -1,4 +1,4 @@
-"""The recording format of ``uavm-gcs record`` and the pure parts of ``uavm-gcs report``, without a vehicle.
+"""The recording format of ``uavm-gcs record`` and the pure parts of ``uavm-sitl report``, without a vehicle.
 
 Files are written with :class:`gcs.recording.RecordingWriter` from real pymavlink
 frames and Zenoh samples, and read back with pymavlink (the tlog), the ``mcap``
@@ -440,3 +440,10 @@ def test_a_writer_behind_does_not_call_a_live_vehicle_lost(tmp_path: Path, capsy
         assert "lost the vehicle: no MAVLink for 3 s of wall time" in capsys.readouterr().err
     finally:
         recorder.zenoh.close()
+
+
+@pytest.mark.parametrize("args", [[], ["x.mcap", "--out", "d"], ["--out", "d", "x.mcap", "--scenario", "wall", "--json"]])
+def test_uavm_gcs_report_says_in_one_line_where_the_report_went(args: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    assert gcs_main(["report", *args]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "uavm-sitl report RECORDING --out DIR" in err
