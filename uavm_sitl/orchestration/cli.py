@@ -57,7 +57,7 @@ def _build_parser() -> argparse.ArgumentParser:
     p_bench.add_argument("--vehicle-runs", type=int, default=3, help="vehicle runs; the median is reported (default 3)")
     p_demo = sub.add_parser("demo", help="fly the wall task end to end: vehicle, mission, recording, report in runs/")
     p_demo.add_argument("--speed", default="max", help="the vehicle's simulation speed (default max)")
-    # --- soak (uavm_sitl/orchestration/soak.py) ---
+    # --- soak (uavm_sitl/orchestration/soak/) ---
     p_soak = sub.add_parser("soak", help="fly firmware-sim --speed max for a long time and check links, rates, memory")
     p_soak.add_argument("--sim-s", type=float, default=3600.0, help="simulated seconds to fly (default 3600)")
     p_soak.add_argument("--seed", type=int, default=0, help="seed of the mission loops (default 0)")
@@ -262,7 +262,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
-# --- soak (uavm_sitl/orchestration/soak.py) ---
+# --- soak (uavm_sitl/orchestration/soak/) ---
 def _cmd_soak(args: argparse.Namespace) -> int:
     from uavm_sitl.orchestration.soak import SoakOptions, check_json_path, run_soak, write_json
 
