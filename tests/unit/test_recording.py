@@ -398,7 +398,8 @@ def test_report_refuses_a_recording_without_its_zenoh_part(tmp_path: Path, capsy
 
 
 def test_the_uav_setpoint_comes_from_position_target_or_the_scenario() -> None:
-    from uavm_sitl.orchestration.recording_report import RunData, Stream, _uav_setpoint
+    from uavm_sitl.orchestration.recording_report import RunData, Stream
+    from uavm_sitl.orchestration.recording_report.series import _uav_setpoint
 
     empty = Stream(np.array([]), {})
     target = Stream(np.array([1.0, 2.0]), {"x": np.array([5.0, 6.0]), "y": np.array([1.0, 2.0]), "z": np.array([-3.0, -4.0])})
