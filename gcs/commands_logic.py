@@ -38,6 +38,15 @@ from typing import Literal
 from uavm_sitl.contracts.geodesy import Home
 from gcs import mission_file as mf
 from uavm_sitl.contracts.errors import ParameterError, UavmError
+from uavm_sitl.contracts.limits import (
+    EE_MAX_OFFSET_M,
+    EE_MAX_PITCH,
+    EE_MAX_PITCH_DEG,
+    EE_MAX_ROLL_YAW,
+    EE_MAX_ROLL_YAW_DEG,
+    MAX_HORIZONTAL_M,
+    MAX_UP_M,
+)
 from uavm_sitl.contracts.params import PARAMETERS, Param
 from uavm_sitl.contracts.protocol.frames import matrix_from_rpy
 
@@ -100,7 +109,7 @@ def uav_target(x: float, y: float, z: float, frame: Frame = "enu", yaw_deg: floa
     z down) with ``yaw_deg`` in that frame (enu: 0 east, counter-clockwise; ned: 0 north, clockwise).
 
     UavmError for what a mission waypoint may not be either: non-finite values, more than
-    1000 m from home, not within (0, 500] m above it.
+    MAX_HORIZONTAL_M from home, not within (0, MAX_UP_M] m above it (:mod:`uavm_sitl.contracts.limits`).
     """
     values = {"x": x, "y": y, "z": z} | ({} if yaw_deg is None else {"yaw": yaw_deg})
     for name, value in values.items():
@@ -108,12 +117,12 @@ def uav_target(x: float, y: float, z: float, frame: Frame = "enu", yaw_deg: floa
             raise UavmError(f"goto: {name} {value} is not a finite number")
     north, east, down = (y, x, -z) if frame == "enu" else (x, y, z)
     distance = math.hypot(north, east)
-    if distance > mf.MAX_HORIZONTAL_M:
-        raise UavmError(f"goto: ({x:g}, {y:g}) is {distance:.0f} m from home (max {mf.MAX_HORIZONTAL_M:g} m)")
+    if distance > MAX_HORIZONTAL_M:
+        raise UavmError(f"goto: ({x:g}, {y:g}) is {distance:.0f} m from home (max {MAX_HORIZONTAL_M:g} m)")
     up = -down
-    if not 0.0 < up <= mf.MAX_UP_M:
+    if not 0.0 < up <= MAX_UP_M:
         hint = "z is up" if frame == "enu" else "z is down: negative is up"
-        raise UavmError(f"goto: z {z:g} puts the UAV {up:g} m above home, outside (0, {mf.MAX_UP_M:g}] m (frame {frame}: {hint})")
+        raise UavmError(f"goto: z {z:g} puts the UAV {up:g} m above home, outside (0, {MAX_UP_M:g}] m (frame {frame}: {hint})")
     yaw_ned = None
     if yaw_deg is not None:
         yaw_ned = wrap180(90.0 - yaw_deg) if frame == "enu" else wrap180(yaw_deg)
@@ -121,11 +130,6 @@ def uav_target(x: float, y: float, z: float, frame: Frame = "enu", yaw_deg: floa
 
 
 # --- end-effector set-points --------------------------------------------------------------------
-EE_MAX_M = 2.0  # |x|, |y|, |z| in {f} (the dialect's MAV_CMD_UAVM_EE_SETPOINT bounds)
-EE_MAX_PITCH_DEG = 80.0  # beyond, the RPY rate map of eq. (8) is singular
-EE_MAX_ROLL_YAW_DEG = 180.0
-
-
 def _f32_within(value: float, bound: float) -> float:
     """float32 of ``value``, one float32 step towards zero if rounding pushed it beyond ``bound``."""
     f = f32(value)
@@ -168,16 +172,16 @@ def ee_target(x: float, y: float, z: float, roll_deg: float = 0.0, pitch_deg: fl
         if not math.isfinite(value):
             raise UavmError(f"ee: {name} {value} is not a finite number")
     for name, value in (("x", x), ("y", y), ("z", z)):
-        if abs(value) > EE_MAX_M:
-            raise UavmError(f"ee: {name} {value:g} m is beyond ±{EE_MAX_M:g} m of the UAV's centre of mass")
+        if abs(value) > EE_MAX_OFFSET_M:
+            raise UavmError(f"ee: {name} {value:g} m is beyond ±{EE_MAX_OFFSET_M:g} m of the UAV's centre of mass")
     if abs(pitch_deg) > EE_MAX_PITCH_DEG:
         raise UavmError(f"ee: pitch {pitch_deg:g} deg is beyond ±{EE_MAX_PITCH_DEG:g} deg (RPY singular)")
     for name, value in (("roll", roll_deg), ("yaw", yaw_deg)):
         if abs(value) > EE_MAX_ROLL_YAW_DEG:
             raise UavmError(f"ee: {name} {value:g} deg is beyond ±{EE_MAX_ROLL_YAW_DEG:g} deg")
     roll, pitch, yaw = (math.radians(a) for a in (roll_deg, pitch_deg, yaw_deg))
-    return EeTarget(f32(x), f32(y), f32(z), _f32_within(roll, math.pi), _f32_within(pitch, math.radians(EE_MAX_PITCH_DEG)),
-                    _f32_within(yaw, math.pi))  # fmt: skip
+    return EeTarget(f32(x), f32(y), f32(z), _f32_within(roll, EE_MAX_ROLL_YAW), _f32_within(pitch, EE_MAX_PITCH),
+                    _f32_within(yaw, EE_MAX_ROLL_YAW))  # fmt: skip
 
 
 @dataclass

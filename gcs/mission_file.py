@@ -42,6 +42,7 @@ from __future__ import annotations
 import difflib
 import json
 import math
+import re
 import struct
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -52,7 +53,9 @@ from typing import Any, ClassVar, Literal, Protocol
 import jsonschema
 import yaml
 
+from uavm_sitl.contracts import limits
 from uavm_sitl.contracts.errors import ParameterError, UavmError
+from uavm_sitl.contracts.limits import EE_MAX_PITCH, EE_MAX_ROLL_YAW, MAX_HORIZONTAL_M, MAX_UP_M
 from uavm_sitl.contracts.params import PARAMETERS, settable_in_flight
 from uavm_sitl.contracts.protocol.mission_items import (
     AMSL_FRAMES,
@@ -75,9 +78,6 @@ SpeedValue = float | Literal["default", "keep"]
 PathPart = str | int
 DocPath = tuple[PathPart, ...]
 
-#: The vehicle's set-point box (firmware_sim/core/flight/setpoint.py): horizontal distance from home, altitude band.
-MAX_HORIZONTAL_M = 1000.0
-MAX_UP_M = 500.0
 _MAX_FILE_BYTES = 1 << 20
 _MAX_NODES = 200_000  # YAML nodes after alias expansion (a "billion laughs" file stops here)
 _MAX_DEPTH = 32
@@ -112,9 +112,45 @@ def format_path(path: Iterable[PathPart]) -> str:
 
 
 # --- the schema ------------------------------------------------------------------------------
+#: The shared limits the schema file names rather than writes down ("x-contract", "${NAME}" in a description).
+_CONTRACT_VALUES: Mapping[str, float] = {
+    "MAX_HORIZONTAL_M": limits.MAX_HORIZONTAL_M,
+    "MAX_UP_M": limits.MAX_UP_M,
+    "EE_MAX_OFFSET_M": limits.EE_MAX_OFFSET_M,
+    "EE_MAX_PITCH_DEG": limits.EE_MAX_PITCH_DEG,
+    "EE_MAX_ROLL_YAW_DEG": limits.EE_MAX_ROLL_YAW_DEG,
+    "MAX_ITEMS": MAX_ITEMS,
+    "UAV_VEL_MAX_XY.max": PARAMETERS["UAV_VEL_MAX_XY"].max,
+}
+_PLACEHOLDER = re.compile(r"\$\{([A-Za-z0-9_.]+)\}")
+
+
+def _contract_value(name: str) -> float:
+    """The value of ``name`` (``-NAME``: its negative) in :data:`_CONTRACT_VALUES`."""
+    value = _CONTRACT_VALUES[name.removeprefix("-")]
+    return -value if name.startswith("-") else value
+
+
+def _fill_contract(node: object) -> None:
+    """Set every keyword an ``x-contract`` names, and every ``${NAME}`` of a description, from the contract."""
+    if isinstance(node, dict):
+        for keyword, name in node.get("x-contract", {}).items():
+            node[keyword] = _contract_value(name)
+        if isinstance(node.get("description"), str):
+            node["description"] = _PLACEHOLDER.sub(lambda m: f"{_contract_value(m[1]):g}", node["description"])
+        children: Iterable[object] = node.values()
+    elif isinstance(node, list):
+        children = node
+    else:
+        return
+    for child in children:
+        _fill_contract(child)
+
+
 def _load_schema() -> dict[str, Any]:
     text = resources.files("gcs").joinpath("schemas", "mission.schema.json").read_text(encoding="utf-8")
     schema: dict[str, Any] = json.loads(text)
+    _fill_contract(schema)
     return schema
 
 
@@ -527,8 +563,6 @@ class HomeLike(Protocol):
 
 
 _NAN = math.nan
-_EE_ROLL_YAW_BOUND = math.radians(180.0)  # == math.pi, the vehicle's bound
-_EE_PITCH_BOUND = math.radians(80.0)  # the vehicle's MAX_EE_PITCH
 
 
 @dataclass(frozen=True)
@@ -618,8 +652,8 @@ def _encode(plan: MissionPlan, item: Item, seq: int, positions: _Positions, hold
     roll, pitch, yaw = (math.radians(a) for a in (item.roll_deg, item.pitch_deg, item.yaw_deg))
     return ItemFields(
         frame=MavFrame.MISSION, command=MavCmd.UAVM_EE_SETPOINT, param1=_f32(item.hold_s),
-        param2=_f32_within(roll, _EE_ROLL_YAW_BOUND), param3=_f32_within(pitch, _EE_PITCH_BOUND),
-        param4=_f32_within(yaw, _EE_ROLL_YAW_BOUND), x=round(item.x * LOCAL_XY_SCALE), y=round(item.y * LOCAL_XY_SCALE),
+        param2=_f32_within(roll, EE_MAX_ROLL_YAW), param3=_f32_within(pitch, EE_MAX_PITCH),
+        param4=_f32_within(yaw, EE_MAX_ROLL_YAW), x=round(item.x * LOCAL_XY_SCALE), y=round(item.y * LOCAL_XY_SCALE),
         z=_f32(item.z), **base,
     )  # fmt: skip
 
@@ -716,8 +750,8 @@ class _Decoder:
             return Speed(special if special is not None else _nice_f32(f.param2), autocontinue)
         return EndEffector(
             f.x / LOCAL_XY_SCALE, f.y / LOCAL_XY_SCALE, _nice_f32(f.z),
-            self._ee_angle(f.param2, _EE_ROLL_YAW_BOUND), self._ee_angle(f.param3, _EE_PITCH_BOUND),
-            self._ee_angle(f.param4, _EE_ROLL_YAW_BOUND), self._time(f.param1), autocontinue,
+            self._ee_angle(f.param2, EE_MAX_ROLL_YAW), self._ee_angle(f.param3, EE_MAX_PITCH),
+            self._ee_angle(f.param4, EE_MAX_ROLL_YAW), self._time(f.param1), autocontinue,
         )  # fmt: skip
 
     # --- fields ---

@@ -1,7 +1,7 @@
 """The I/O-free parts of the uavm-gcs commands (gcs/commands_logic.py, gcs/commands_view.py, gcs/link.py's text log).
 
-Conversions are checked against the vehicle's own code (firmware_sim: home, frames,
-set-point checks), parameter files against the registry's loader (what ``firmware-sim
+Conversions are checked against the code the vehicle runs (uavm_sitl.contracts: home, frames,
+set-point limits), parameter files against the registry's loader (what ``firmware-sim
 --params`` runs), mission following against event sequences the vehicle produces.
 """
 
@@ -16,8 +16,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from firmware_sim.core.flight.setpoint import MAX_EE_PITCH
 from uavm_sitl.contracts.geodesy import Home
+from uavm_sitl.contracts.limits import EE_MAX_PITCH, EE_MAX_ROLL_YAW
 from gcs import commands_logic as cl
 from gcs import mission_file as mf
 from gcs.commands_view import (
@@ -86,7 +86,7 @@ def test_ee_target_in_radians_as_float32_and_its_limits() -> None:
     assert (t.x, t.y, t.z) == (_f32(0.45), _f32(0.05), _f32(-0.7))
     assert t.pitch == pytest.approx(math.radians(5.7), abs=1e-7)
     edge = cl.ee_target(0.3, 0.0, -0.75, 180.0, 80.0, -180.0)
-    assert abs(edge.pitch) <= MAX_EE_PITCH and abs(edge.roll) <= math.pi and abs(edge.yaw) <= math.pi  # the vehicle's bounds
+    assert abs(edge.pitch) <= EE_MAX_PITCH and abs(edge.roll) <= EE_MAX_ROLL_YAW and abs(edge.yaw) <= EE_MAX_ROLL_YAW  # the vehicle's bounds
     for bad, words in (((2.5, 0, 0), "beyond ±2 m"), ((0.3, 0, -0.7, 0, 85, 0), "RPY singular"),
                        ((0.3, 0, -0.7, 190, 0, 0), "roll 190"), ((0.3, math.inf, 0), "not a finite")):  # fmt: skip
         with pytest.raises(UavmError, match=words):

@@ -21,7 +21,6 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from firmware_sim.core.flight import mission as vehicle_mission
-from firmware_sim.core.flight import setpoint as vehicle_setpoint
 from uavm_sitl.contracts.geodesy import Home
 from gcs import mission_file as mf
 from gcs.mission_file import (
@@ -44,6 +43,7 @@ from gcs.mission_file import (
     parse_mission,
     to_mission_items,
 )
+from uavm_sitl.contracts import limits
 from uavm_sitl.contracts.errors import UavmError
 from uavm_sitl.contracts.params import PARAMETERS
 from uavm_sitl.contracts.protocol import mission_items as shared_items
@@ -558,18 +558,39 @@ def test_to_mission_items_needs_home_for_global_frames() -> None:
         to_mission_items(plan, HOME, position_frame="local_enu")  # type: ignore[arg-type]
 
 
-# --- the format agrees with the vehicle ----------------------------------------------------------
-# (the item limit, the frames of each command and the "here" rule are one declaration both use:
-# uavm_sitl.contracts.protocol.mission_items)
-def test_constants_agree_with_the_vehicle() -> None:
-    assert {c.name: c.value for c in MavCmd} == {c.name: c.value for c in vehicle_mission.MavCmd}
-    assert {f.name: f.value for f in MavFrame} == {f.name: f.value for f in vehicle_mission.MavFrame}
-    assert (mf.MAX_HORIZONTAL_M, mf.MAX_UP_M) == (vehicle_setpoint.MAX_HORIZONTAL_M, vehicle_setpoint.MAX_UP_M)
-    defs = mf.SCHEMA["$defs"]
-    assert defs["ee_m"]["maximum"] == vehicle_mission.EE_MAX_OFFSET_M
-    assert math.radians(defs["ee"]["properties"]["pitch_deg"]["maximum"]) == vehicle_setpoint.MAX_EE_PITCH
-    assert defs["speed"]["properties"]["m_s"]["oneOf"][0]["maximum"] == PARAMETERS["UAV_VEL_MAX_XY"].max
-    assert mf.SCHEMA["properties"]["items"]["maxItems"] == vehicle_mission.MAX_ITEMS
+# --- the format enforces the limits it shares with the vehicle (uavm_sitl.contracts) ----------------
+def _beyond(bound: float) -> float:
+    return math.nextafter(bound, math.inf)
+
+
+EE_AT = "ee: {{x: {x!r}, y: {y!r}, z: {z!r}, roll_deg: {roll!r}, pitch_deg: {pitch!r}, yaw_deg: {yaw!r}}}"
+AT_EE = {"x": 0.3, "y": 0.0, "z": -0.7, "roll": 0.0, "pitch": 0.0, "yaw": 0.0}
+LIMIT_CASES = [  # (an item at the limit, the same item beyond it, the error's words)
+    *((EE_AT.format(**AT_EE | {a: sign * limits.EE_MAX_PITCH_DEG}), EE_AT.format(**AT_EE | {a: sign * _beyond(limits.EE_MAX_PITCH_DEG)}),
+       f"beyond ±{limits.EE_MAX_PITCH_DEG:g} deg (RPY singular)") for a in ("pitch",) for sign in (1.0, -1.0)),
+    *((EE_AT.format(**AT_EE | {a: sign * limits.EE_MAX_ROLL_YAW_DEG}), EE_AT.format(**AT_EE | {a: sign * _beyond(limits.EE_MAX_ROLL_YAW_DEG)}),
+       f"beyond ±{limits.EE_MAX_ROLL_YAW_DEG:g} deg") for a in ("roll", "yaw") for sign in (1.0, -1.0)),
+    (EE_AT.format(**AT_EE | {"x": limits.EE_MAX_OFFSET_M}), EE_AT.format(**AT_EE | {"x": _beyond(limits.EE_MAX_OFFSET_M)}),
+     f"beyond ±{limits.EE_MAX_OFFSET_M:g} m"),
+    (f"waypoint: {{x: {limits.MAX_HORIZONTAL_M!r}, y: 0, z: 3}}", f"waypoint: {{x: {_beyond(limits.MAX_HORIZONTAL_M)!r}, y: 0, z: 3}}",
+     f"beyond ±{limits.MAX_HORIZONTAL_M:g} m (from home)"),
+    (f"waypoint: {{x: 0, y: 0, z: {limits.MAX_UP_M!r}}}", f"waypoint: {{x: 0, y: 0, z: {_beyond(limits.MAX_UP_M)!r}}}",
+     f"beyond ±{limits.MAX_UP_M:g} m"),
+    (f"takeoff: {{alt: {limits.MAX_UP_M!r}}}", f"takeoff: {{alt: {_beyond(limits.MAX_UP_M)!r}}}", f"outside (0, {limits.MAX_UP_M:g}] m"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("at", "beyond", "words"), LIMIT_CASES)
+def test_an_item_at_a_shared_limit_loads_and_the_vehicle_accepts_it_and_beyond_it_is_refused(at: str, beyond: str, words: str) -> None:
+    vehicle_accepts(to_mission_items(parse_mission(mission("takeoff: {alt: 3}", at))))
+    assert words in str(error_of(mission("takeoff: {alt: 3}", beyond)))
+
+
+def test_the_fastest_speed_is_the_registry_s_bound_of_uav_vel_max_xy() -> None:
+    fastest = PARAMETERS["UAV_VEL_MAX_XY"].max
+    head = f"vehicle: {{params: {{UAV_VEL_MAX_XY: {fastest!r}}}}}\n"
+    vehicle_accepts(to_mission_items(parse_mission(mission(f"speed: {{m_s: {fastest!r}}}", "rtl: {}", head=head))))
+    assert f"is not a speed in m/s in (0, {fastest:g}]" in str(error_of(mission(f"speed: {{m_s: {_beyond(fastest)!r}}}", "rtl: {}", head=head)))
 
 
 def test_parameters_settable_in_flight_are_those_the_vehicle_accepts_in_flight() -> None:

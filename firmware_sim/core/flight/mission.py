@@ -77,6 +77,7 @@ from typing import TYPE_CHECKING
 
 from uavm_sitl.contracts.geodesy import Home
 from uavm_sitl.contracts.errors import ProtocolError
+from uavm_sitl.contracts.limits import EE_MAX_OFFSET_M, EE_MAX_PITCH, EE_MAX_ROLL_YAW
 from uavm_sitl.contracts.params import PARAMETERS
 from uavm_sitl.contracts.protocol import frames
 from uavm_sitl.contracts.protocol.mission_items import (
@@ -118,11 +119,6 @@ class MavMissionResult(IntEnum):
     DENIED = 14
     OPERATION_CANCELLED = 15
 
-
-#: |x|, |y|, |z| of an end-effector set-point in {f} beyond this (m) is out of any reach of the arm
-#: (links 1.18 m plus the mount); reachability itself is checked by inverse kinematics when applied.
-EE_MAX_OFFSET_M = 2.0
-_DEFAULT_EE_MAX_PITCH = math.radians(80.0)  # if the set-point module has no MAX_EE_PITCH
 
 _R = MavMissionResult
 
@@ -250,8 +246,8 @@ def _change_speed(item: MissionItem, frame: MavFrame, home: Home) -> MissionItem
 def _end_effector(item: MissionItem, frame: MavFrame, home: Home) -> MissionItem:
     hold = _optional_nonnegative(item, 1, "hold time")
     roll, pitch, yaw = item.param2, item.param3, item.param4
-    max_pitch = getattr(_setpoint_module(), "MAX_EE_PITCH", _DEFAULT_EE_MAX_PITCH)
-    for index, name, value, bound in ((2, "roll", roll, math.pi), (3, "pitch", pitch, max_pitch), (4, "yaw", yaw, math.pi)):
+    bounds = ((2, "roll", roll, EE_MAX_ROLL_YAW), (3, "pitch", pitch, EE_MAX_PITCH), (4, "yaw", yaw, EE_MAX_ROLL_YAW))
+    for index, name, value, bound in bounds:
         if not (math.isfinite(value) and abs(value) <= bound):
             raise MissionRejected(_R(_R.INVALID_PARAM1 + index - 1), item.seq, f"end-effector {name} {value!r} rad outside +-{bound:.3f}")
     position = (item.x / LOCAL_XY_SCALE, item.y / LOCAL_XY_SCALE, item.z)

@@ -6,9 +6,11 @@ no absurd position and no pose beyond the arm's reach ever reaches the
 controllers:
 
 - :func:`checked_setpoint`: a UAV position and yaw in {g} (ENU, m, rad),
-  finite, within :data:`MAX_HORIZONTAL_M` of home and inside the altitude band.
+  finite, within the set-point box of :mod:`uavm_sitl.contracts.limits` (horizontal
+  distance from home, altitude band).
 - :class:`EndEffectorLimits`: an end-effector pose x_e^des in {f} (FLU, m, RPY
-  rad, Section II), finite, roll and yaw within +-pi, within a margin of what the
+  rad, Section II), finite, roll and yaw within +-pi and pitch within
+  :data:`~uavm_sitl.contracts.limits.EE_MAX_PITCH`, within a margin of what the
   arm reaches within its joint limits, and away from singularities of the arm's
   Jacobian and of the RPY map T (eq. 8).
 """
@@ -24,20 +26,14 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from firmware_sim.core.model import UavmModel, configuration, ee_pose_in_fuselage
-from uavm_sitl.contracts.rotations import matrix_from_rpy
 from uavm_sitl.contracts.errors import ProtocolError
+from uavm_sitl.contracts.limits import EE_MAX_PITCH, EE_MAX_ROLL_YAW, MAX_HORIZONTAL_M, MAX_UP_M, MIN_UP_M
+from uavm_sitl.contracts.rotations import matrix_from_rpy
 
 Array = NDArray[np.float64]
 
-#: Horizontal distance from home (m) a UAV set-point may be at.
-MAX_HORIZONTAL_M = 1000.0
-#: Altitude band above home (m) a UAV set-point may be in.
-MIN_UP_M = -100.0
-MAX_UP_M = 500.0
 #: Smallest singular value of the arm Jacobian (LOCAL, m and rad per rad) accepted at a set-point.
 MIN_ARM_SIGMA = 0.02
-#: |pitch| of fR_e beyond which the RPY rate map T of eq. (8) is too close to singular (rad).
-MAX_EE_PITCH = math.radians(80.0)
 #: Damped least squares for the closest reachable pose: iterations, damping, largest joint step (rad), tolerance.
 IK_ITERATIONS = 150
 IK_DAMPING = 1e-2
@@ -102,10 +98,10 @@ class EndEffectorLimits:
             if not math.isfinite(value):
                 raise ProtocolError(f"end-effector set-point {name} is not finite")
         for name, value in (("roll", values[3]), ("yaw", values[5])):
-            if abs(value) > math.pi:  # the dialect's range, as the mission item's: a larger angle is a unit mistake
+            if abs(value) > EE_MAX_ROLL_YAW:
                 raise ProtocolError(f"end-effector {name} {value:.2f} rad beyond +-pi")
-        if abs(values[4]) > MAX_EE_PITCH:
-            raise ProtocolError(f"end-effector pitch {values[4]:.2f} rad beyond +-{MAX_EE_PITCH:.2f} (RPY singular)")
+        if abs(values[4]) > EE_MAX_PITCH:
+            raise ProtocolError(f"end-effector pitch {values[4]:.2f} rad beyond +-{EE_MAX_PITCH:.2f} (RPY singular)")
         pose = np.array(values)
         q_m, gap_m, gap_rad = self._closest(pose, np.asarray(q_m_now, dtype=float))
         margin_m, margin_rad = self._params["EE_SP_MARGIN_T"], self._params["EE_SP_MARGIN_R"]
