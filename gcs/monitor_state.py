@@ -20,7 +20,7 @@ Interface:
 - :class:`Snapshot` (and the view dataclasses it nests) and :func:`snapshot_dict`
   (JSON-ready: tuples become lists, NaN/inf become null).
 - :data:`EXPECTED_MAVLINK_HZ` -- the vehicle's default stream rates
-  (``firmware_sim/io/mavlink/messages.py`` DEFAULT_INTERVALS_US; a unit test keeps them equal).
+  (:data:`uavm_sitl.contracts.stream_rates.DEFAULT_RATES_HZ`).
 
 Clocks and windows:
 
@@ -82,6 +82,7 @@ from uavm_sitl.contracts.protocol.zenoh_schema import (
     Kind,
     decode_header,
 )
+from uavm_sitl.contracts.stream_rates import DEFAULT_RATES_HZ
 
 SCHEMA: Final = "uavm-gcs.monitor/1"
 MAVLINK_RATE_WINDOW_S: Final = 2.0  # s of simulation time: two periods of the 1 Hz streams
@@ -97,24 +98,7 @@ DEFAULT_LOG_LINES: Final = 200
 EARLY_MESSAGES: Final = 64  # messages kept from before the vehicle's first HEARTBEAT, replayed when it comes
 
 #: Default stream rates of the vehicle (Hz of simulation time), message name -> rate.
-EXPECTED_MAVLINK_HZ: Final[dict[str, float]] = {
-    "HEARTBEAT": 1.0,
-    "ATTITUDE": 50.0,
-    "ATTITUDE_QUATERNION": 50.0,
-    "LOCAL_POSITION_NED": 30.0,
-    "GLOBAL_POSITION_INT": 10.0,
-    "SYS_STATUS": 1.0,
-    "EXTENDED_SYS_STATE": 5.0,
-    "HOME_POSITION": 0.5,
-    "SYSTEM_TIME": 1.0,
-    "GPS_RAW_INT": 5.0,
-    "ALTITUDE": 10.0,
-    "BATTERY_STATUS": 1.0,
-    "MISSION_CURRENT": 1.0,
-    "POSITION_TARGET_LOCAL_NED": 50.0,
-    "UAVM_EE_STATE": 50.0,
-    "UAVM_ARM_JOINT_STATE": 10.0,
-}
+EXPECTED_MAVLINK_HZ: Final[dict[str, float]] = dict(DEFAULT_RATES_HZ)
 ZENOH_KEYS: Final[dict[Kind, str]] = {
     Kind.WRENCH: "arm/wrench",
     Kind.COMMAND_WRENCH: "arm/command_wrench",

@@ -16,10 +16,10 @@ from pathlib import Path
 
 import pytest
 
-from firmware_sim.io.mavlink.messages import DEFAULT_INTERVALS_US
 from gcs.mission_file import parse_mission
 from uavm_sitl.orchestration.cli import main
 from uavm_sitl.contracts.errors import UavmError
+from uavm_sitl.contracts.stream_rates import DEFAULT_RATES_HZ
 from uavm_sitl.orchestration.soak import (
     RateTracker,
     SeqTracker,
@@ -286,7 +286,7 @@ def test_a_short_soak_passes_every_check(tmp_path: Path) -> None:
     assert data["sim_s"] >= 60.0 and data["missions"]["loops"] >= 2 and data["missions"]["failed"] == 0
     streams = data["mavlink"]["streams"]
     assert set(streams) >= {"HEARTBEAT", "ATTITUDE", "UAVM_EE_STATE", "MISSION_CURRENT"}
-    assert len(streams) == len(expected_rates(DEFAULT_INTERVALS_US, {}))  # every default stream was measured
+    assert len(streams) == len(DEFAULT_RATES_HZ)  # every default stream was measured
     assert streams["UAVM_EE_STATE"]["expected_hz"] == 100.0  # the meter's request took effect
     assert all(s["windows_checked"] >= 2 for s in streams.values())
     for key in data["zenoh"]["keys"].values():

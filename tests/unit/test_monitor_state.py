@@ -179,13 +179,6 @@ def test_a_payload_of_the_wrong_kind_or_malformed_is_refused() -> None:
 
 
 # --- MAVLink: vehicle, rates, loss --------------------------------------------------------------
-def test_the_expected_rates_are_the_vehicles_defaults() -> None:
-    from firmware_sim.io.mavlink.messages import DEFAULT_INTERVALS_US
-
-    defaults = {_d.mavlink_map[msg_id].msgname: 1e6 / us for msg_id, us in DEFAULT_INTERVALS_US.items()}
-    assert defaults == pytest.approx(EXPECTED_MAVLINK_HZ, rel=1e-4)
-
-
 def test_only_the_vehicle_is_monitored_and_what_it_sent_before_its_heartbeat_is_kept() -> None:
     state = MonitorState()
     gcs, other, vehicle = Sender(255, 190), Sender(7, 1), Sender(3, 1)

@@ -810,10 +810,10 @@ class _Soak:
         r.checks["zenoh"] = ok
 
     def _check_mavlink(self, meter: MavlinkMeter, requested: Mapping[int, float]) -> None:
-        from firmware_sim.io.mavlink.messages import DEFAULT_INTERVALS_US
+        from uavm_sitl.contracts.stream_rates import intervals_us_by_id
 
         r = self.report
-        expected = expected_rates(DEFAULT_INTERVALS_US, requested)
+        expected = expected_rates(intervals_us_by_id(meter.mavutil.mavlink), requested)
         streams: dict[str, dict[str, Any]] = {}
         ok = True
         for msg_id, hz in sorted(expected.items(), key=lambda item: -item[1]):

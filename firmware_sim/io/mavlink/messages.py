@@ -28,6 +28,7 @@ from firmware_sim.core.vehicle import StepRecord
 from uavm_sitl.contracts.protocol import frames
 from uavm_sitl.contracts.protocol.dialect import load_dialect
 from uavm_sitl.contracts.protocol.px4_modes import MAV_AUTOPILOT_PX4, MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED
+from uavm_sitl.contracts.stream_rates import intervals_us_by_id
 
 _d = load_dialect()
 
@@ -308,25 +309,8 @@ BUILDERS: dict[int, Builder] = {
     _d.MAVLINK_MSG_ID_UAVM_ARM_JOINT_STATE: arm_joint_state,
 }
 
-#: Default stream intervals (us of simulation time); messages absent here are sent on request only.
-DEFAULT_INTERVALS_US: dict[int, int] = {
-    _d.MAVLINK_MSG_ID_HEARTBEAT: 1_000_000,
-    _d.MAVLINK_MSG_ID_ATTITUDE: 20_000,
-    _d.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 20_000,
-    _d.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 33_333,
-    _d.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 100_000,
-    _d.MAVLINK_MSG_ID_SYS_STATUS: 1_000_000,
-    _d.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 200_000,
-    _d.MAVLINK_MSG_ID_HOME_POSITION: 2_000_000,
-    _d.MAVLINK_MSG_ID_SYSTEM_TIME: 1_000_000,
-    _d.MAVLINK_MSG_ID_GPS_RAW_INT: 200_000,
-    _d.MAVLINK_MSG_ID_ALTITUDE: 100_000,
-    _d.MAVLINK_MSG_ID_BATTERY_STATUS: 1_000_000,
-    _d.MAVLINK_MSG_ID_MISSION_CURRENT: 1_000_000,
-    _d.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 20_000,
-    _d.MAVLINK_MSG_ID_UAVM_EE_STATE: 20_000,
-    _d.MAVLINK_MSG_ID_UAVM_ARM_JOINT_STATE: 100_000,
-}
+#: Default stream intervals (us of simulation time) by message id; messages absent here are sent on request only.
+DEFAULT_INTERVALS_US: dict[int, int] = intervals_us_by_id(_d)
 
 
 def statustext_messages(mav: Any, severity: int, text: str, chunk_id: int) -> list[Any]:
