@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from firmware_sim.core.model import X_E_INITIAL, UavmModel, load_model, solve_arm_ik
+from firmware_sim.core.arm_poses import X_E_INITIAL
+from firmware_sim.core.model import UavmModel, load_model, solve_arm_ik
 
 
 @pytest.fixture(scope="session")

@@ -44,7 +44,7 @@ tests/unit/test_ground.py checks the resting equilibrium, the energy and the dro
 
 The arm has no contact force: :func:`firmware_sim.core.model.arm_lowest_point` (and the
 vehicle's ``arm_clearance`` in every step record) says when a pose would reach into the
-ground, which the stowed pose (:data:`firmware_sim.core.model.X_E_STOWED`) never does.
+ground, which the stowed pose (:data:`firmware_sim.core.arm_poses.X_E_STOWED`) never does.
 """
 
 from __future__ import annotations

@@ -18,8 +18,8 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from firmware_sim.core.arm_poses import NOMINAL_ARM_Q
 from uavm_sitl.contracts.errors import ModelError
-
 from uavm_sitl.contracts.rotations import matrix_from_rpy, rpy_from_matrix
 
 Array = NDArray[np.float64]
@@ -29,20 +29,6 @@ DEFAULT_URDF = MODELS_DIR / "uavm.urdf"
 
 EE_FRAME = "tool"
 ARM_JOINTS = ("a1", "a2", "a3", "a4", "a5", "a6")
-# Start joint angles (rad) that realise x_e(0) = [0.3, 0, -0.75, 0, 0, 0] with the
-# shipped mount (tools/make_urdf.py); the IK branch from which the scenarios' paths stay
-# inside the joint limits and away from singular poses (a4 = 0).
-NOMINAL_ARM_Q = np.deg2rad([-77.6, -90.1, 76.7, 98.8, 4.3, -2.6])
-X_E_INITIAL = np.array([0.3, 0.0, -0.75, 0.0, 0.0, 0.0])
-# Stowed arm for the ground (firmware_sim/core/ground.py): the upper arm folded forward level with
-# the shoulder, the forearm up, the probe tucked ahead of the fuselage at its belly. Nothing is
-# lower than the shoulder (a2 at z = -0.379 m in {f}, fixed by the mount), so the gear can stay
-# short; on the IK branch of NOMINAL_ARM_Q: the straight line in x_e from X_E_STOWED to
-# X_E_INITIAL keeps every joint >= 11 deg inside its limits and sigma_min(J_eq) >= 0.16, and
-# its IK continuation ends at NOMINAL_ARM_Q (tests/unit/test_ground.py). Joint margins 12, 11,
-# 12, 57, 170, 66 deg; sigma_min(J_eq) = 0.168. STOWED_ARM_Q is the IK seed for X_E_STOWED.
-STOWED_ARM_Q = np.deg2rad([-157.8, -108.8, 158.0, 63.0, 0.4, -53.7])
-X_E_STOWED = np.array([0.47, -0.155, -0.03, 1.05, -0.3, -0.85])
 # The arm's outline for ground clearance: capsules of radius ARM_LINK_RADIUS (the links'
 # LINK_RADIUS in tools/make_urdf.py) between these frames' origins, which lie on the link axes
 # (base mount-a2, upper arm a2-a4, forearm a4-a6, hand a6-tool). A capsule's lowest point is its

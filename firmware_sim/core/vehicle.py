@@ -11,7 +11,7 @@ Ground and arming (the node's ``--start ground``; the paper's scenarios use neit
 - ``Vehicle(..., ground=True)`` adds the plane z = 0 of {g} under the landing gear
   (:mod:`firmware_sim.core.ground`); its wrench enters the dynamics as a fuselage wrench.
   ``start="ground"`` rests the vehicle on its gear at static equilibrium with the arm
-  stowed (:data:`~firmware_sim.core.model.X_E_STOWED`); ``start="hover"`` places it in the air.
+  stowed (:data:`~firmware_sim.core.arm_poses.X_E_STOWED`); ``start="hover"`` places it in the air.
 - ``VehicleSetpoint.armed = False`` stops the rotor: f_th = 0 and tau_uav = 0. The arm is
   powered separately and keeps holding x_e. While disarmed the UAV controller is reset
   every step (w_f^ref = w_f, empty integral: arming is bumpless) and the z and omega
@@ -43,14 +43,11 @@ from firmware_sim.core.control.uav import UavCommand, UavController, UavGains, U
 from firmware_sim.core.dynamics import DragCoefficients, Dynamics
 from firmware_sim.core.environment import Environment, make_environment
 from firmware_sim.core.ground import GearContact, GearParams, Ground, rest_pose
+from firmware_sim.core.arm_poses import NOMINAL_ARM_Q, STOWED_ARM_Q, X_E_INITIAL, X_E_STOWED
 from firmware_sim.core.kinematics import Sensed, sense
 from firmware_sim.core.model import (
     ARM_LINK_RADIUS,
     ARM_OUTLINE_FRAMES,
-    NOMINAL_ARM_Q,
-    STOWED_ARM_Q,
-    X_E_INITIAL,
-    X_E_STOWED,
     UavmModel,
     arm_lowest_point,
     arm_outline_world,

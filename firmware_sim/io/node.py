@@ -58,7 +58,8 @@ from firmware_sim.io.mavlink.replies import answer_ftp, answer_timesync
 from uavm_sitl.contracts.protocol.signing import load_key, parse_policy
 from firmware_sim.io.mavlink.telemetry import TelemetryScheduler
 from firmware_sim.core.land_detector import LandDetector, LandDetectorParams, LandState
-from firmware_sim.core.model import X_E_INITIAL, X_E_STOWED, load_model
+from firmware_sim.core.arm_poses import X_E_INITIAL, X_E_STOWED
+from firmware_sim.core.model import load_model
 from firmware_sim.core.vehicle import Vehicle
 from firmware_sim.io.zenoh_publisher import ZENOH_MODES, ZenohPublisher, ZenohSettings, check_settings, open_publisher
 from uavm_sitl.contracts.errors import ProtocolError, SimulationError, UavmError

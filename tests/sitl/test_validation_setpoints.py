@@ -33,6 +33,7 @@ from typing import Any
 import pytest
 from pymavlink import mavutil
 
+from firmware_sim.core.arm_poses import X_E_INITIAL
 from uavm_sitl.contracts.protocol.px4_modes import Px4Mode
 
 from .conftest import start_sim, stop_sim
@@ -42,7 +43,7 @@ M = mavutil.mavlink
 NAN, INF = math.nan, math.inf
 BAD_FLOATS = (("nan", NAN), ("inf", INF), ("-inf", -INF))
 #: x_e in {f} (FLU): the start pose, and a second reachable one the mission's good item holds.
-X_E_START = (0.3, 0.0, -0.75, 0.0, 0.0, 0.0)
+X_E_START: tuple[float, ...] = tuple(X_E_INITIAL.tolist())
 EE_FIELDS = ("x", "y", "z", "roll", "pitch", "yaw")
 #: Time (s of simulation time) a wrongly accepted end-effector set-point would have to move the arm.
 EE_SETTLE_S = 0.2

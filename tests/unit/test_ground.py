@@ -12,13 +12,11 @@ import pytest
 from firmware_sim.core.control.compliance import pose_error
 from firmware_sim.core.control.uav import UavSetpoint
 from firmware_sim.core.dynamics import DragCoefficients, Dynamics
+from firmware_sim.core.arm_poses import STOWED_ARM_Q, X_E_INITIAL, X_E_STOWED
 from firmware_sim.core.ground import GearParams, Ground, rest_pose
 from firmware_sim.core.model import (
     ARM_LINK_RADIUS,
     ARM_OUTLINE_FRAMES,
-    STOWED_ARM_Q,
-    X_E_INITIAL,
-    X_E_STOWED,
     UavmModel,
     arm_lowest_point,
     configuration,

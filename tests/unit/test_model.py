@@ -4,7 +4,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from firmware_sim.core.model import X_E_INITIAL, UavmModel, configuration, load_model, solve_arm_ik
+from firmware_sim.core.arm_poses import X_E_INITIAL
+from firmware_sim.core.model import UavmModel, configuration, load_model, solve_arm_ik
 from uavm_sitl.contracts.errors import ModelError
 
 

@@ -99,7 +99,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _cmd_model(args: argparse.Namespace) -> int:
-    from firmware_sim.core.model import X_E_INITIAL, load_model, solve_arm_ik
+    from firmware_sim.core.arm_poses import X_E_INITIAL
+    from firmware_sim.core.model import load_model, solve_arm_ik
 
     uavm = load_model()
     q_m = solve_arm_ik(uavm, X_E_INITIAL)

@@ -14,11 +14,13 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from firmware_sim.core.arm_poses import X_E_INITIAL
 from uavm_sitl.contracts.errors import ScenarioError
 
 Array = NDArray[np.float64]
 
-X_E_START = (0.3, 0.0, -0.75, 0.0, 0.0, 0.0)
+#: x_e^des before a scenario's first change: the vehicle's start pose.
+X_E_START: tuple[float, ...] = tuple(X_E_INITIAL.tolist())
 
 
 @dataclass(frozen=True)
