@@ -48,6 +48,7 @@ from uavm_sitl.contracts.limits import (
     MAX_UP_M,
 )
 from uavm_sitl.contracts.params import PARAMETERS, Param
+from uavm_sitl.contracts.protocol.enums import MissionState
 from uavm_sitl.contracts.protocol.frames import matrix_from_rpy
 
 Frame = Literal["enu", "ned"]
@@ -398,10 +399,6 @@ def item_label(item: mf.Item) -> str:
     return "rtl"
 
 
-#: MISSION_CURRENT.mission_state (common.xml MISSION_STATE)
-MISSION_STATE_ACTIVE, MISSION_STATE_PAUSED, MISSION_STATE_COMPLETE = 3, 4, 5
-
-
 @dataclass
 class MissionFollower:
     """Follows a started mission to its end from what the vehicle reports (all of it in order of arrival).
@@ -428,7 +425,7 @@ class MissionFollower:
     def on_current(self, seq: int, state: int) -> None:
         """MISSION_CURRENT (seq, mission_state)."""
         self.current = seq
-        if state == MISSION_STATE_COMPLETE and self.in_mission:
+        if state == MissionState.COMPLETE and self.in_mission:
             self.complete = True
 
     def on_reached(self, seq: int) -> None:

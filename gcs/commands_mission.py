@@ -34,7 +34,6 @@ from typing import Any
 from gcs import mission_file as mf
 from gcs.commands_flight import CONFIRM_S, vehicle_home
 from gcs.commands_logic import (
-    MISSION_STATE_ACTIVE,
     MissionFollower,
     ends_on_ground,
     f32,
@@ -47,8 +46,8 @@ from gcs.commands_params import get_value, set_checked, write_file
 from gcs.errors import Refused, VehicleFailed
 from gcs.link import Link, SimClock
 from uavm_sitl.contracts.errors import UavmError
+from uavm_sitl.contracts.protocol.enums import MissionMode, MissionState
 
-MISSION_MODE_ACTIVE = 1  # MISSION_CURRENT.mission_mode: the vehicle is in its mission mode
 MISSION_CURRENT_WAIT_S = 2.5  # simulation seconds (MISSION_CURRENT streams at 1 Hz)
 
 
@@ -71,7 +70,7 @@ async def prepare_and_upload(link: Link, plan: mf.MissionPlan, file: str) -> Non
 
     clock = await link.clock()
     current = await _mission_current(link, clock)
-    if current is not None and current.get("mission_state") == MISSION_STATE_ACTIVE and current.get("mission_mode") == MISSION_MODE_ACTIVE:
+    if current is not None and current.get("mission_state") == MissionState.ACTIVE and current.get("mission_mode") == MissionMode.ACTIVE:
         raise Refused(f"mission upload refused: vehicle {link.system_id} is flying a mission (item {current['seq']});"
                       " switch it to hold first (uavm-gcs hold)")  # fmt: skip
     for name, wanted in plan.requires:

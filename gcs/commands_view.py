@@ -20,8 +20,9 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from gcs.commands_logic import ParamRow, show_value, wrap180
+from uavm_sitl.contracts.protocol.enums import MissionState
 
-MISSION_STATES = {0: "unknown", 1: "no mission", 2: "not started", 3: "active", 4: "paused", 5: "complete"}
+MISSION_STATES = {int(s): s.name.lower().replace("_", " ") for s in MissionState}  # 3: "active"
 Vec3 = tuple[float, float, float]
 
 

@@ -69,6 +69,7 @@ from gcs.monitor_state import (
 )
 from gcs.monitor_view import render
 from uavm_sitl.contracts.errors import ProtocolError, UavmError
+from uavm_sitl.contracts.protocol.enums import MavAutopilot, MavType
 from uavm_sitl.contracts.protocol.zenoh_schema import Kind, key_of
 
 DEFAULT_REFRESH_HZ = 5.0
@@ -80,7 +81,6 @@ MAX_READ_WAIT_S = 0.05  # wall s the loop waits for MAVLink before it looks at Z
 MAX_MESSAGES_PER_PASS = 5000  # then the view refreshes anyway
 JSON_LOG_LINES = 10
 ZENOH_RING_PUTS = 1 << 14  # puts a key's ring channel holds for the loop: ~16 s of a vehicle at any speed (~1 ms a put)
-_MAV_TYPE_GENERIC, _MAV_AUTOPILOT_INVALID = 0, 8
 
 
 # --- command line -----------------------------------------------------------------------------
@@ -178,7 +178,7 @@ class MavlinkFeed:
             return
         self._last_heartbeat = now_s
         try:
-            self.conn.mav.heartbeat_send(_MAV_TYPE_GENERIC, _MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            self.conn.mav.heartbeat_send(MavType.GENERIC, MavAutopilot.INVALID, 0, 0, 0)
         except OSError:
             pass  # the vehicle is not there (yet): the view says so
 

@@ -64,15 +64,22 @@ import struct
 from collections import deque
 from collections.abc import Iterable
 from dataclasses import dataclass
+from enum import IntEnum
 from typing import Any, Final, NamedTuple
 
 from gcs.json_values import finite_json
 from uavm_sitl.contracts.errors import ProtocolError, UnknownModeError
 from uavm_sitl.contracts.protocol.frames import enu_from_ned, wrap_pi
-from uavm_sitl.contracts.protocol.px4_modes import (
-    MAV_MODE_FLAG_SAFETY_ARMED,
-    mode_from_custom_mode,
+from uavm_sitl.contracts.protocol.enums import (
+    MavAutopilot,
+    MavBatteryChargeState,
+    MavLandedState,
+    MavModeFlag,
+    MavSeverity,
+    MavState,
+    MavType,
 )
+from uavm_sitl.contracts.protocol.px4_modes import mode_from_custom_mode
 from uavm_sitl.contracts.protocol.zenoh_schema import (
     HEADER,
     PASSIVITY_RECORD,
@@ -105,13 +112,6 @@ ZENOH_KEYS: Final[dict[Kind, str]] = {
     Kind.PASSIVITY: "passivity",
 }
 
-_MAV_TYPE_GCS = 6
-_MAV_AUTOPILOT_INVALID = 8
-_SEVERITY = ("EMERGENCY", "ALERT", "CRITICAL", "ERROR", "WARNING", "NOTICE", "INFO", "DEBUG")
-_SEVERITY_NOTICE, _SEVERITY_WARNING = 5, 4
-_MAV_STATE = ("UNINIT", "BOOT", "CALIBRATING", "STANDBY", "ACTIVE", "CRITICAL", "EMERGENCY", "POWEROFF", "FLIGHT_TERMINATION")
-_LANDED_STATE = ("UNDEFINED", "ON_GROUND", "IN_AIR", "TAKEOFF", "LANDING")
-_CHARGE_STATE = ("UNDEFINED", "OK", "LOW", "CRITICAL", "EMERGENCY", "FAILED", "UNHEALTHY", "CHARGING")
 _STATUSTEXT_CHUNK = 50  # bytes of text per STATUSTEXT; a shorter chunk ends a chunked text
 _F64 = struct.Struct("<d")
 _KIND_OF_BYTE: Final = {int(kind): kind for kind in Kind}
@@ -542,7 +542,7 @@ class MonitorState:
     def _new_boot(self, old_ms: float, new_ms: float) -> None:
         self._reset_boot()
         self.boot += 1
-        self._note(_SEVERITY_NOTICE, f"vehicle restarted: time_boot_ms went back from {old_ms:.0f} to {new_ms:.0f} (boot {self.boot})")
+        self._note(MavSeverity.NOTICE, f"vehicle restarted: time_boot_ms went back from {old_ms:.0f} to {new_ms:.0f} (boot {self.boot})")
 
     # --- MAVLink ------------------------------------------------------------------------------
     def feed_mavlink(self, msg: Any, wall_s: float) -> bool:
@@ -551,12 +551,12 @@ class MonitorState:
         if kind == "BAD_DATA":
             return False
         if self.sysid is None:
-            if kind != "HEARTBEAT" or msg.type == _MAV_TYPE_GCS or msg.autopilot == _MAV_AUTOPILOT_INVALID:
+            if kind != "HEARTBEAT" or msg.type == MavType.GCS or msg.autopilot == MavAutopilot.INVALID:
                 self._early.append((msg, wall_s))  # e.g. the STATUSTEXT a vehicle sends before its first HEARTBEAT
                 return False
             self.sysid, self.compid = msg.get_srcSystem(), msg.get_srcComponent()
             self.boot = 1
-            self._note(_SEVERITY_NOTICE, f"vehicle found: system {self.sysid} component {self.compid}")
+            self._note(MavSeverity.NOTICE, f"vehicle found: system {self.sysid} component {self.compid}")
             early, self._early = list(self._early), deque()
             for early_msg, early_wall in early:
                 self.feed_mavlink(early_msg, early_wall)
@@ -566,7 +566,7 @@ class MonitorState:
             self._lost = False
             gap = wall_s - (self._last_msg_wall or wall_s)
             self._rtf.clear()  # the factor restarts from the resumed stream
-            self._note(_SEVERITY_NOTICE, f"link resumed after {gap:.1f} s")
+            self._note(MavSeverity.NOTICE, f"link resumed after {gap:.1f} s")
         self._last_msg_wall = wall_s
         time_ms = getattr(msg, "time_boot_ms", None)
         if time_ms is not None:
@@ -625,11 +625,11 @@ class MonitorState:
         except UnknownModeError:
             mode = f"custom {int(msg.custom_mode):#010x}"
         self._uav["mode"] = mode
-        self._uav["armed"] = bool(msg.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)
-        self._uav["system_status"] = _name(_MAV_STATE, msg.system_status)
+        self._uav["armed"] = bool(msg.base_mode & MavModeFlag.SAFETY_ARMED)
+        self._uav["system_status"] = _name(MavState, msg.system_status)
 
     def _extended_sys_state(self, msg: Any, wall_s: float) -> None:
-        self._uav["landed_state"] = _name(_LANDED_STATE, msg.landed_state)
+        self._uav["landed_state"] = _name(MavLandedState, msg.landed_state)
 
     def _local_position(self, msg: Any, wall_s: float) -> None:
         ned, vned = (msg.x, msg.y, msg.z), (msg.vx, msg.vy, msg.vz)
@@ -674,7 +674,7 @@ class MonitorState:
             current_a=None if msg.current_battery == -1 else msg.current_battery / 100.0,
             remaining_pct=None if msg.battery_remaining == -1 else float(msg.battery_remaining),
             consumed_mah=None if msg.current_consumed == -1 else float(msg.current_consumed),
-            charge_state=_name(_CHARGE_STATE, getattr(msg, "charge_state", 0)),
+            charge_state=_name(MavBatteryChargeState, getattr(msg, "charge_state", 0)),
         )
 
     def _statustext(self, msg: Any, wall_s: float) -> None:
@@ -693,7 +693,7 @@ class MonitorState:
 
     # --- log --------------------------------------------------------------------------------
     def _add_log(self, severity: int, text: str, source: str) -> None:
-        self._log.append(LogLine(self.sim_time_s, severity, _name(_SEVERITY, severity), text, source))
+        self._log.append(LogLine(self.sim_time_s, severity, _name(MavSeverity, severity), text, source))
 
     def _note(self, severity: int, text: str) -> None:
         self._add_log(severity, text, "monitor")
@@ -706,7 +706,7 @@ class MonitorState:
         if (status, endpoint, error) != (old.status, old.endpoint, old.error) and status in ("connected", "unreachable"):
             where = f" {endpoint}" if endpoint else ""
             why = f": {error}" if error else ""
-            self._note(_SEVERITY_NOTICE if status == "connected" else _SEVERITY_WARNING, f"zenoh {status}{where}{why}")
+            self._note(MavSeverity.NOTICE if status == "connected" else MavSeverity.WARNING, f"zenoh {status}{where}{why}")
         self._zenoh = ZenohView(status, endpoint, error, decode_errors, ())
 
     def feed_zenoh(self, batch: ZenohBatch, wall_s: float) -> None:
@@ -734,7 +734,7 @@ class MonitorState:
         if wall_s - self._last_msg_wall > self.link_timeout_s:
             self._lost = True
             self.link_losses += 1
-            self._note(_SEVERITY_WARNING, f"link lost: no message for {wall_s - self._last_msg_wall:.1f} s")
+            self._note(MavSeverity.WARNING, f"link lost: no message for {wall_s - self._last_msg_wall:.1f} s")
 
     @property
     def link_status(self) -> str:
@@ -839,8 +839,12 @@ _HANDLERS = {
 }
 
 
-def _name(names: tuple[str, ...], value: int) -> str:
-    return names[value] if 0 <= value < len(names) else str(value)
+def _name(kind: type[IntEnum], value: int) -> str:
+    """The entry's name without the enum's prefix (``MavState.ACTIVE`` -> ``"ACTIVE"``), the number if unknown."""
+    try:
+        return kind(value).name
+    except ValueError:
+        return str(value)
 
 
 def _deg(v: tuple[float, float, float]) -> Vec3:

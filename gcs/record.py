@@ -86,6 +86,7 @@ from gcs.recording import (
     zenoh_topic,
 )
 from uavm_sitl.contracts.errors import UavmError
+from uavm_sitl.contracts.protocol.enums import MAV_CMD_SET_MESSAGE_INTERVAL, MavAutopilot, MavModeFlag, MavType
 
 DEFAULT_FLUSH_S = 1.0
 DEFAULT_EXIT_SILENCE_S = 2.0
@@ -104,8 +105,6 @@ POLL_S = 0.01  # ... or after this long (wall s), for the flush timer and the st
 ZENOH_RETRY_S = 2.0
 UDP_RECEIVE_BUFFER = 8 << 20  # bytes: room for seconds of telemetry at --speed max while the writer is busy
 RECORDER_SYSID, RECORDER_COMPID = 255, 190
-MAV_AUTOPILOT_INVALID, MAV_TYPE_GCS, MAV_MODE_FLAG_SAFETY_ARMED = 8, 6, 128
-MAV_CMD_SET_MESSAGE_INTERVAL = 511
 
 _MAV, _ZENOH, _NOTE = 0, 1, 2  # kinds of inbox items
 
@@ -421,7 +420,7 @@ class ArmingWatch:
     disarmed_after_armed: bool = False
 
     def update(self, base_mode: int) -> bool:
-        if base_mode & MAV_MODE_FLAG_SAFETY_ARMED:
+        if base_mode & MavModeFlag.SAFETY_ARMED:
             self.armed_seen = True
         elif self.armed_seen:
             self.disarmed_after_armed = True
@@ -610,7 +609,7 @@ class Recorder:
 
     def _heartbeat(self, msg: Any, src: int) -> None:
         v = self.vehicle
-        if msg.autopilot == MAV_AUTOPILOT_INVALID or msg.type == MAV_TYPE_GCS:
+        if msg.autopilot == MavAutopilot.INVALID or msg.type == MavType.GCS:
             return
         if v.sysid is None:
             v.sysid = src

@@ -27,11 +27,6 @@ from firmware_sim.core.flight.mission import (
 from uavm_sitl.contracts.geodesy import Home
 from firmware_sim.io.mavlink.link import LinkConfig, MavlinkLink
 from firmware_sim.io.mavlink.mission_service import (
-    MISSION_STATE_ACTIVE,
-    MISSION_STATE_COMPLETE,
-    MISSION_STATE_NO_MISSION,
-    MISSION_STATE_NOT_STARTED,
-    MISSION_STATE_PAUSED,
     MissionService,
     MissionStatus,
     mission_current_message,
@@ -39,6 +34,7 @@ from firmware_sim.io.mavlink.mission_service import (
     px4_mission_status,
 )
 from uavm_sitl.contracts.errors import ProtocolError
+from uavm_sitl.contracts.protocol.enums import MissionState
 from uavm_sitl.contracts.protocol.dialect import load_dialect
 from uavm_sitl.contracts.protocol.mission_items import ItemFields
 
@@ -298,18 +294,18 @@ def test_count_zero_clears_too_as_px4(bench: Bench) -> None:
 
 
 def test_set_current_calls_back_and_echoes_mission_current() -> None:
-    status = MissionStatus(0, MISSION_STATE_NOT_STARTED, 2)
+    status = MissionStatus(0, MissionState.NOT_STARTED, 2)
     bench = Bench(status=lambda: status)
     try:
         client = bench.client()
         upload(bench, client, research_mission())
         client.inbox.clear()
-        status = MissionStatus(3, MISSION_STATE_ACTIVE, 1)  # what the node's executor would report
+        status = MissionStatus(3, MissionState.ACTIVE, 1)  # what the node's executor would report
         client.mav.mission_set_current_send(1, 1, 3)
         bench.run_until(lambda: bool(client.of("MISSION_CURRENT")), 1.0)
         echo = client.of("MISSION_CURRENT")[0]
         assert bench.current == [3]
-        assert (echo.seq, echo.total, echo.mission_state, echo.mission_mode) == (3, 7, MISSION_STATE_ACTIVE, 1)
+        assert (echo.seq, echo.total, echo.mission_state, echo.mission_mode) == (3, 7, MissionState.ACTIVE, 1)
         client.inbox.clear()
         client.mav.mission_set_current_send(1, 1, 7)  # not in the mission: refused, echo unchanged
         bench.run_until(lambda: bool(client.of("MISSION_CURRENT")), 1.0)
@@ -324,7 +320,7 @@ def test_set_current_without_a_status_source(bench: Bench) -> None:
     client.mav.mission_set_current_send(1, 1, 0)
     bench.run_until(lambda: bool(client.of("MISSION_CURRENT")), 1.0)
     echo = client.of("MISSION_CURRENT")[0]
-    assert (echo.seq, echo.total, echo.mission_state) == (0, 65535, MISSION_STATE_NO_MISSION)
+    assert (echo.seq, echo.total, echo.mission_state) == (0, 65535, MissionState.NO_MISSION)
     assert bench.current == []
 
 
@@ -527,9 +523,9 @@ def test_idle_pump_does_nothing(bench: Bench) -> None:
 
 def test_status_message_builders(bench: Bench) -> None:
     mav = bench.link.mav
-    current = mission_current_message(mav, 2, 7, MISSION_STATE_ACTIVE, 1)
-    assert (current.seq, current.total, current.mission_state, current.mission_mode) == (2, 7, MISSION_STATE_ACTIVE, 1)
-    assert mission_current_message(mav, 0, 0, MISSION_STATE_NO_MISSION, 2).total == 65535
+    current = mission_current_message(mav, 2, 7, MissionState.ACTIVE, 1)
+    assert (current.seq, current.total, current.mission_state, current.mission_mode) == (2, 7, MissionState.ACTIVE, 1)
+    assert mission_current_message(mav, 0, 0, MissionState.NO_MISSION, 2).total == 65535
     assert mission_item_reached_message(mav, 4).seq == 4
     client = bench.client()
     client.mav.mission_request_list_send(1, 1, 0)  # teaches the link the client's address
@@ -541,8 +537,8 @@ def test_status_message_builders(bench: Bench) -> None:
 
 
 def test_px4_mission_status() -> None:
-    assert px4_mission_status(0, 0, True, False, -1) == MissionStatus(0, MISSION_STATE_NO_MISSION, 2)
-    assert px4_mission_status(3, 0, False, False, -1) == MissionStatus(0, MISSION_STATE_NOT_STARTED, 2)
-    assert px4_mission_status(3, 1, False, True, 0) == MissionStatus(1, MISSION_STATE_ACTIVE, 1)
-    assert px4_mission_status(3, 1, False, False, 0) == MissionStatus(1, MISSION_STATE_PAUSED, 2)
-    assert px4_mission_status(3, 2, True, True, 2) == MissionStatus(2, MISSION_STATE_COMPLETE, 1)
+    assert px4_mission_status(0, 0, True, False, -1) == MissionStatus(0, MissionState.NO_MISSION, 2)
+    assert px4_mission_status(3, 0, False, False, -1) == MissionStatus(0, MissionState.NOT_STARTED, 2)
+    assert px4_mission_status(3, 1, False, True, 0) == MissionStatus(1, MissionState.ACTIVE, 1)
+    assert px4_mission_status(3, 1, False, False, 0) == MissionStatus(1, MissionState.PAUSED, 2)
+    assert px4_mission_status(3, 2, True, True, 2) == MissionStatus(2, MissionState.COMPLETE, 1)

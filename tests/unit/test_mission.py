@@ -15,7 +15,6 @@ from firmware_sim.core.flight.mission import (
     Land,
     MavCmd,
     MavFrame,
-    MavMissionResult,
     Mission,
     MissionExecutor,
     MissionItem,
@@ -30,7 +29,7 @@ from firmware_sim.core.flight.mission import (
 )
 from uavm_sitl.contracts.geodesy import Home
 from uavm_sitl.contracts.errors import ProtocolError
-from uavm_sitl.contracts.protocol.dialect import load_dialect
+from uavm_sitl.contracts.protocol.enums import MavMissionResult
 from uavm_sitl.contracts.protocol.mission_items import (
     INT32_MAX,
     MAX_ITEMS,
@@ -69,17 +68,6 @@ def nav(t_s: float, east: float = 0.0, north: float = 0.0, up: float = 5.0, **kw
 
 def executor(*items: MissionItem, radius: float = 0.3, start: int = 0) -> MissionExecutor:
     return MissionExecutor(validate_mission(items, HOME), radius, start)
-
-
-# --- constants agree with the dialect ----------------------------------------------------
-def test_constants_match_the_generated_dialect() -> None:
-    d = load_dialect()
-    for result in MavMissionResult:
-        assert getattr(d, f"MAV_MISSION_{result.name}") == result
-    for frame in MavFrame:
-        assert getattr(d, f"MAV_FRAME_{frame.name}") == frame
-    for command in MavCmd:
-        assert getattr(d, f"MAV_CMD_{command.name}") == command
 
 
 # --- validation: accepted items -------------------------------------------------------------

@@ -27,11 +27,8 @@ from gcs.monitor_state import (
 from gcs.monitor_view import render_text
 from uavm_sitl.contracts.errors import ProtocolError
 from uavm_sitl.contracts.protocol.dialect import load_dialect
-from uavm_sitl.contracts.protocol.px4_modes import (
-    MAV_AUTOPILOT_PX4,
-    MAV_MODE_FLAG_SAFETY_ARMED,
-    Px4Mode,
-)
+from uavm_sitl.contracts.protocol.enums import MavAutopilot, MavModeFlag
+from uavm_sitl.contracts.protocol.px4_modes import Px4Mode
 from uavm_sitl.contracts.protocol.zenoh_schema import Kind, decode, encode
 
 _d = load_dialect()
@@ -69,8 +66,8 @@ class Sender:
 
 
 def heartbeat(mode: Px4Mode = Px4Mode.AUTO_LOITER, armed: bool = True, mav_type: int = 4) -> Any:
-    base = 1 | (MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
-    return message("HEARTBEAT", type=mav_type, autopilot=MAV_AUTOPILOT_PX4, base_mode=base, custom_mode=int(mode),
+    base = 1 | (MavModeFlag.SAFETY_ARMED if armed else 0)
+    return message("HEARTBEAT", type=mav_type, autopilot=MavAutopilot.PX4, base_mode=base, custom_mode=int(mode),
                    system_status=4)  # fmt: skip
 
 

@@ -48,15 +48,10 @@ from firmware_sim.core.flight.tasks import FlyTo, Hold, Land, Pose, ReturnToLaun
 from firmware_sim.core.kinematics import Sensed
 from firmware_sim.core.vehicle import VehicleSetpoint
 from uavm_sitl.contracts.errors import ProtocolError
+from uavm_sitl.contracts.protocol.enums import MavSeverity
 from uavm_sitl.contracts.protocol.px4_modes import Px4Mode
 
 Array = NDArray[np.float64]
-
-# MAV_SEVERITY values (common.xml), kept here so the commander imports no MAVLink code.
-SEVERITY_CRITICAL = 2
-SEVERITY_WARNING = 4
-SEVERITY_NOTICE = 5
-SEVERITY_INFO = 6
 
 #: Failsafe actions of COM_OBL_ACT (0 land, 1 hold, 2 return) and NAV_DLL_ACT (1 hold, 2 return, 3 land).
 _OFFBOARD_LOSS_MODES = {0: Px4Mode.AUTO_LAND, 1: Px4Mode.AUTO_LOITER, 2: Px4Mode.AUTO_RTL}
@@ -205,18 +200,18 @@ class Commander:
                 self.mode = Px4Mode.AUTO_LOITER
 
     def _finish_takeoff(self, task: Takeoff) -> None:
-        self.events.append((SEVERITY_INFO, "Takeoff complete"))
+        self.events.append((MavSeverity.INFO, "Takeoff complete"))
         self._x_e = self._x_e_flight
         task.done = True  # a mission may end it within its acceptance radius, before the climb does
         self._task = Hold(task.goal)
 
     def _track_landing(self, landed: bool, now_us: int) -> None:
         if landed and not self.landed:
-            self.events.append((SEVERITY_INFO, "Landing detected"))
+            self.events.append((MavSeverity.INFO, "Landing detected"))
             self._landed_since_us = now_us
             self._x_e = self._x_e_stowed
         elif not landed and self.landed:
-            self.events.append((SEVERITY_INFO, "Takeoff detected"))
+            self.events.append((MavSeverity.INFO, "Takeoff detected"))
             self._landed_since_us = None
         self.landed = landed
         since = self._landed_since_us
@@ -226,7 +221,7 @@ class Commander:
         due = disarm_after >= 0 and now_us - since >= disarm_after * _US
         if due and not self.taking_off and not self.motors_on:
             self.armed = False
-            self.events.append((SEVERITY_INFO, "Disarmed after landing"))
+            self.events.append((MavSeverity.INFO, "Disarmed after landing"))
 
     # --- arming --------------------------------------------------------------------
     def arm(self) -> None:
@@ -374,7 +369,7 @@ class Commander:
         try:
             self._apply(directive)
         except ProtocolError as exc:
-            self.events.append((SEVERITY_WARNING, f"Mission item {self.executor.current_seq}: {exc}"))
+            self.events.append((MavSeverity.WARNING, f"Mission item {self.executor.current_seq}: {exc}"))
 
     def _apply(self, directive: mission.Directive) -> None:
         if isinstance(self._task, Takeoff) and not self.landed and not isinstance(directive, mission.Takeoff):
@@ -410,7 +405,7 @@ class Commander:
         self._x_e_flight = self._x_e
         beyond = self.ee_limits.beyond
         if beyond is not None:
-            self.events.append((SEVERITY_NOTICE, f"End-effector set-point {beyond[0]:.2f} m / {beyond[1]:.2f} rad beyond reach"))
+            self.events.append((MavSeverity.NOTICE, f"End-effector set-point {beyond[0]:.2f} m / {beyond[1]:.2f} rad beyond reach"))
 
     # --- offboard --------------------------------------------------------------------
     def offboard_setpoint(self, setpoint: OffboardSetpoint) -> None:
@@ -425,7 +420,7 @@ class Commander:
         self._offboard.setpoint = setpoint
         if self._failsafe.offboard_lost:
             self._failsafe.offboard_lost = False
-            self.events.append((SEVERITY_INFO, "Offboard set-points received again"))
+            self.events.append((MavSeverity.INFO, "Offboard set-points received again"))
         if self.mode == Px4Mode.OFFBOARD:
             self._task = self._offboard_task(setpoint)
 
@@ -470,12 +465,12 @@ class Commander:
         failsafe = self._failsafe
         if not failsafe.battery_low and remaining <= self.params["BAT_LOW_THR"]:
             failsafe.battery_low = True
-            self.events.append((SEVERITY_WARNING, f"Low battery: {remaining:.0%} remaining"))
+            self.events.append((MavSeverity.WARNING, f"Low battery: {remaining:.0%} remaining"))
         if not failsafe.battery_critical and remaining <= self.params["BAT_CRIT_THR"]:
             failsafe.battery_critical = True
             action = int(self.params["COM_LOW_BAT_ACT"])
             if action == 0 or not self.armed or self.landed:
-                self.events.append((SEVERITY_CRITICAL, f"Critical battery: {remaining:.0%} remaining"))
+                self.events.append((MavSeverity.CRITICAL, f"Critical battery: {remaining:.0%} remaining"))
             else:
                 self._failsafe_to(_BATTERY_MODES[action], f"battery critical ({remaining:.0%})")
 
@@ -485,7 +480,7 @@ class Commander:
         self._failsafe.gcs_seen_us = self._now_us
         if self._failsafe.gcs_lost:
             self._failsafe.gcs_lost = False
-            self.events.append((SEVERITY_INFO, "GCS link regained"))
+            self.events.append((MavSeverity.INFO, "GCS link regained"))
 
     def _check_gcs_link(self, now_us: int) -> None:
         seen = self._failsafe.gcs_seen_us
@@ -499,7 +494,7 @@ class Commander:
             self._failsafe_to(_GCS_LOSS_MODES[action], "GCS link lost")
 
     def _failsafe_to(self, mode: Px4Mode, cause: str) -> None:
-        self.events.append((SEVERITY_CRITICAL, f"Failsafe: {cause}, {mode.label}"))
+        self.events.append((MavSeverity.CRITICAL, f"Failsafe: {cause}, {mode.label}"))
         if mode == Px4Mode.AUTO_LAND:
             self.land(None, None)
         elif mode == Px4Mode.AUTO_RTL:

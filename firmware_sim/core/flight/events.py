@@ -18,11 +18,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from firmware_sim.core.vehicle import StepRecord
+from uavm_sitl.contracts.protocol.enums import MavSeverity
 
 #: Steps of quiet (no contact / no PC action) that end an episode: 200 ms at dT = 1 ms.
 QUIET_STEPS = 200
-SEVERITY_WARNING = 4
-SEVERITY_INFO = 6
 
 
 @dataclass
@@ -61,11 +60,11 @@ class InteractionEvents:
         edge = self._contact.update(force[0] != 0.0 or force[1] != 0.0 or force[2] != 0.0)
         if edge == "start":
             magnitude = (force[0] ** 2 + force[1] ** 2 + force[2] ** 2) ** 0.5
-            events.append((SEVERITY_INFO, f"Contact made at t={record.t:.3f} s ({magnitude:.1f} N)"))
+            events.append((MavSeverity.INFO, f"Contact made at t={record.t:.3f} s ({magnitude:.1f} N)"))
         elif edge == "end":
-            events.append((SEVERITY_INFO, f"Contact lost at t={record.t:.3f} s"))
+            events.append((MavSeverity.INFO, f"Contact lost at t={record.t:.3f} s"))
         if self._pc_z.update(record.pc_z_active) == "start":
-            events.append((SEVERITY_WARNING, f"PC active: z port, E_obs,z {record.E_obs_z:.2f} J at t={record.t:.3f} s"))
+            events.append((MavSeverity.WARNING, f"PC active: z port, E_obs,z {record.E_obs_z:.2f} J at t={record.t:.3f} s"))
         if self._pc_w.update(record.pc_w_active) == "start":
-            events.append((SEVERITY_WARNING, f"PC active: w port, E_obs,w {record.E_obs_w:.2f} J at t={record.t:.3f} s"))
+            events.append((MavSeverity.WARNING, f"PC active: w port, E_obs,w {record.E_obs_w:.2f} J at t={record.t:.3f} s"))
         return events

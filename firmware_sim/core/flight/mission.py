@@ -71,7 +71,6 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from enum import IntEnum
 from types import ModuleType
 from typing import TYPE_CHECKING
 
@@ -80,6 +79,7 @@ from uavm_sitl.contracts.errors import ProtocolError
 from uavm_sitl.contracts.limits import EE_MAX_OFFSET_M, EE_MAX_PITCH, EE_MAX_ROLL_YAW
 from uavm_sitl.contracts.params import PARAMETERS
 from uavm_sitl.contracts.protocol import frames
+from uavm_sitl.contracts.protocol.enums import MavMissionResult
 from uavm_sitl.contracts.protocol.mission_items import (
     AMSL_FRAMES,
     ANY_FRAME,
@@ -97,27 +97,6 @@ from uavm_sitl.contracts.protocol.mission_items import (
 
 if TYPE_CHECKING:
     from firmware_sim.core.flight.setpoint import Target
-
-
-class MavMissionResult(IntEnum):
-    """MAV_MISSION_RESULT (common.xml)."""
-
-    ACCEPTED = 0
-    ERROR = 1
-    UNSUPPORTED_FRAME = 2
-    UNSUPPORTED = 3
-    NO_SPACE = 4
-    INVALID = 5
-    INVALID_PARAM1 = 6
-    INVALID_PARAM2 = 7
-    INVALID_PARAM3 = 8
-    INVALID_PARAM4 = 9
-    INVALID_PARAM5_X = 10
-    INVALID_PARAM6_Y = 11
-    INVALID_PARAM7 = 12
-    INVALID_SEQUENCE = 13
-    DENIED = 14
-    OPERATION_CANCELLED = 15
 
 
 _R = MavMissionResult

@@ -27,7 +27,7 @@ from uavm_sitl.contracts.rotations import mat3_vec
 from firmware_sim.core.vehicle import StepRecord
 from uavm_sitl.contracts.protocol import frames
 from uavm_sitl.contracts.protocol.dialect import load_dialect
-from uavm_sitl.contracts.protocol.px4_modes import MAV_AUTOPILOT_PX4, MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED
+from uavm_sitl.contracts.protocol.enums import MavAutopilot, MavModeFlag
 from uavm_sitl.contracts.stream_rates import intervals_us_by_id
 
 _d = load_dialect()
@@ -100,9 +100,9 @@ Builder = Callable[[TelemetrySource, Any], Any]
 def heartbeat(src: TelemetrySource, mav: Any) -> Any:
     """HEARTBEAT: helicopter, PX4, custom mode in PX4's encoding, armed bit when armed."""
     commander = src.commander
-    base_mode = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (MAV_MODE_FLAG_SAFETY_ARMED if commander.armed else 0)
+    base_mode = MavModeFlag.CUSTOM_MODE_ENABLED | (MavModeFlag.SAFETY_ARMED if commander.armed else 0)
     state = _d.MAV_STATE_CRITICAL if commander.failsafes else _d.MAV_STATE_ACTIVE if commander.armed else _d.MAV_STATE_STANDBY
-    return mav.heartbeat_encode(_d.MAV_TYPE_HELICOPTER, MAV_AUTOPILOT_PX4, base_mode, int(commander.mode), state)
+    return mav.heartbeat_encode(_d.MAV_TYPE_HELICOPTER, MavAutopilot.PX4, base_mode, int(commander.mode), state)
 
 
 def attitude(src: TelemetrySource, mav: Any) -> Any:

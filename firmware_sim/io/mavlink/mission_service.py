@@ -47,7 +47,6 @@ from firmware_sim.core.flight.mission import (
     EMPTY_MISSION,
     MISSION_TYPE_MISSION,
     MavCmd,
-    MavMissionResult,
     Mission,
     MissionItem,
     MissionRejected,
@@ -59,26 +58,13 @@ from uavm_sitl.contracts.geodesy import Home
 from firmware_sim.io.mavlink.link import MavlinkLink
 from uavm_sitl.contracts.errors import ProtocolError
 from uavm_sitl.contracts.params import PARAMETERS
+from uavm_sitl.contracts.protocol.enums import MavMissionResult, MavMissionType, MissionMode, MissionState
 from uavm_sitl.contracts.protocol.mission_items import INT32_MAX, INT32_MIN, MAX_ITEMS
 
-MISSION_TYPE_FENCE = 1
-MISSION_TYPE_RALLY = 2
-MISSION_TYPE_ALL = 255
 UINT16_MAX = 65535
-# MISSION_STATE (common.xml)
-MISSION_STATE_UNKNOWN = 0
-MISSION_STATE_NO_MISSION = 1
-MISSION_STATE_NOT_STARTED = 2
-MISSION_STATE_ACTIVE = 3
-MISSION_STATE_PAUSED = 4
-MISSION_STATE_COMPLETE = 5
-# MISSION_CURRENT.mission_mode
-MISSION_MODE_UNKNOWN = 0
-MISSION_MODE_ACTIVE = 1
-MISSION_MODE_SUSPENDED = 2
 
 _R = MavMissionResult
-_EMPTY_TYPES = frozenset({MISSION_TYPE_FENCE, MISSION_TYPE_RALLY})
+_EMPTY_TYPES = frozenset({MavMissionType.FENCE, MavMissionType.RALLY})
 _US = 1_000_000
 #: Commands whose x/y carry nothing (a non-finite float there is stored as 0).
 _XY_UNUSED = frozenset({MavCmd.NAV_RETURN_TO_LAUNCH, MavCmd.DO_CHANGE_SPEED, MavCmd.NAV_TAKEOFF})
@@ -109,17 +95,17 @@ def mission_item_reached_message(mav: Any, seq: int) -> Any:
 
 def px4_mission_status(count: int, current_seq: int, finished: bool, in_mission_mode: bool, last_reached: int) -> MissionStatus:
     """MISSION_CURRENT's fields as PX4 derives them (mavlink_mission.cpp, update_mission_state)."""
-    mode = MISSION_MODE_ACTIVE if in_mission_mode else MISSION_MODE_SUSPENDED
+    mode = MissionMode.ACTIVE if in_mission_mode else MissionMode.SUSPENDED
     if count == 0:
-        state = MISSION_STATE_NO_MISSION
+        state = MissionState.NO_MISSION
     elif finished:
-        state = MISSION_STATE_COMPLETE
+        state = MissionState.COMPLETE
     elif in_mission_mode:
-        state = MISSION_STATE_ACTIVE
+        state = MissionState.ACTIVE
     elif last_reached >= 0:
-        state = MISSION_STATE_PAUSED
+        state = MissionState.PAUSED
     else:
-        state = MISSION_STATE_NOT_STARTED
+        state = MissionState.NOT_STARTED
     return MissionStatus(current_seq, state, mode)
 
 
@@ -391,7 +377,7 @@ class MissionService:
         if mission_type in _EMPTY_TYPES:
             self._send_ack(link, partner, _R.ACCEPTED, mission_type)
             return
-        if mission_type not in (MISSION_TYPE_MISSION, MISSION_TYPE_ALL):
+        if mission_type not in (MISSION_TYPE_MISSION, MavMissionType.ALL):
             self._send_ack(link, partner, _R.INVALID, mission_type)
             return
         if isinstance(self._transfer, _Upload):
@@ -426,8 +412,8 @@ class MissionService:
     def _current_status(self) -> MissionStatus:
         if self._status is not None:
             return self._status()
-        state = MISSION_STATE_NO_MISSION if self.mission.count == 0 else MISSION_STATE_NOT_STARTED
-        return MissionStatus(self._current_seq, state, MISSION_MODE_UNKNOWN)
+        state = MissionState.NO_MISSION if self.mission.count == 0 else MissionState.NOT_STARTED
+        return MissionStatus(self._current_seq, state, MissionMode.UNKNOWN)
 
     def _partial_list(self, link: MavlinkLink, msg: Any) -> None:
         self._notify("Mission partial upload (MISSION_WRITE_PARTIAL_LIST) not supported: upload the whole mission")

@@ -33,6 +33,7 @@ from firmware_sim.io.mavlink.live_params import apply_live, start_only_reason
 from firmware_sim.core.vehicle import Vehicle
 from uavm_sitl.contracts.errors import ParameterError
 from uavm_sitl.contracts.params import PARAMETERS, ParamSet
+from uavm_sitl.contracts.protocol.dialect import load_dialect
 from uavm_sitl.contracts.protocol.param_codec import (
     MavParamType,
     decode_param,
@@ -42,10 +43,7 @@ from uavm_sitl.contracts.protocol.param_codec import (
 )
 from uavm_sitl.contracts.protocol.param_wire import received_raw_value, with_raw_value
 
-#: MAV_PARAM_ERROR values (common.xml).
-PARAM_ERROR_DOES_NOT_EXIST = 1
-PARAM_ERROR_VALUE_OUT_OF_RANGE = 2
-PARAM_ERROR_READ_ONLY = 5
+_d = load_dialect()
 #: PARAM_VALUE messages of a PARAM_REQUEST_LIST sent per control step (per link).
 LIST_PER_STEP = 2
 
@@ -100,14 +98,14 @@ class ParamsService:
         if index >= 0:
             if index >= self.count:
                 self._notify(f"param index {index} out of range 0..{self.count - 1}")
-                self._send_error(link, msg, "", index, PARAM_ERROR_DOES_NOT_EXIST)
+                self._send_error(link, msg, "", index, _d.MAV_PARAM_ERROR_DOES_NOT_EXIST)
                 return
             self.send_value(link, self._names[index])
             return
         name = param_name(msg.param_id)
         if name not in self._index:
             self._notify(f"unknown parameter {name!r}")
-            self._send_error(link, msg, name, -1, PARAM_ERROR_DOES_NOT_EXIST)
+            self._send_error(link, msg, name, -1, _d.MAV_PARAM_ERROR_DOES_NOT_EXIST)
             return
         self.send_value(link, name)
 
@@ -116,7 +114,7 @@ class ParamsService:
         spec = PARAMETERS.get(name)
         if spec is None:
             self._notify(f"unknown parameter {name!r}")
-            self._send_error(link, msg, name, -1, PARAM_ERROR_DOES_NOT_EXIST)
+            self._send_error(link, msg, name, -1, _d.MAV_PARAM_ERROR_DOES_NOT_EXIST)
             return
         mav_type, expected = int(msg.param_type), mav_type_of(spec)
         if mav_type != expected:  # no PARAM_ERROR (this dialect has no TYPE_MISMATCH): the echo's type tells the client
@@ -130,7 +128,7 @@ class ParamsService:
             apply_live(self.params, self.vehicle, name, decode_param(spec, received_raw_value(msg), mav_type))
         except ParameterError as exc:
             self._notify(f"param refused: {exc}")
-            code = PARAM_ERROR_READ_ONLY if read_only is not None else PARAM_ERROR_VALUE_OUT_OF_RANGE
+            code = _d.MAV_PARAM_ERROR_READ_ONLY if read_only is not None else _d.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE
             self._send_error(link, msg, name, -1, code)
         self.send_value(link, name)
 

@@ -13,11 +13,12 @@ from __future__ import annotations
 
 from typing import Any
 
-FTP_OPCODE_NAK = 129
-FTP_ERR_UNKNOWN_COMMAND = 7
-FTP_ERR_FILE_NOT_FOUND = 10
-#: ListDirectory, OpenFileRO, CreateFile, OpenFileWO, CalcFileCRC32 (MAVLink FTP opcodes)
-_FILE_OPCODES = frozenset({3, 4, 6, 11, 14})
+from uavm_sitl.contracts.protocol.dialect import load_dialect
+
+_d = load_dialect()
+#: The requests that name a file or directory (answered FileNotFound)
+_FILE_OPCODES = frozenset({_d.MAV_FTP_OPCODE_LISTDIRECTORY, _d.MAV_FTP_OPCODE_OPENFILERO, _d.MAV_FTP_OPCODE_CREATEFILE,
+                           _d.MAV_FTP_OPCODE_OPENFILEWO, _d.MAV_FTP_OPCODE_CALCFILECRC})  # fmt: skip
 _FTP_HEADER_LEN = 12
 
 
@@ -32,8 +33,8 @@ def ftp_nak_payload(request: bytes | list[int]) -> list[int]:
     req = bytes(request[:_FTP_HEADER_LEN]).ljust(_FTP_HEADER_LEN, b"\0")
     seq = (req[0] | (req[1] << 8)) + 1
     session, req_opcode = req[2], req[3]
-    error = FTP_ERR_FILE_NOT_FOUND if req_opcode in _FILE_OPCODES else FTP_ERR_UNKNOWN_COMMAND
-    header = [seq & 0xFF, (seq >> 8) & 0xFF, session, FTP_OPCODE_NAK, 1, req_opcode, 0, 0, 0, 0, 0, 0]
+    error = _d.MAV_FTP_ERR_FILENOTFOUND if req_opcode in _FILE_OPCODES else _d.MAV_FTP_ERR_UNKNOWNCOMMAND
+    header = [seq & 0xFF, (seq >> 8) & 0xFF, session, _d.MAV_FTP_OPCODE_NAK, 1, req_opcode, 0, 0, 0, 0, 0, 0]
     payload = header + [error]
     return payload + [0] * (251 - len(payload))
 

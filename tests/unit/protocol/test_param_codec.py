@@ -29,10 +29,6 @@ def test_registry_has_both_kinds() -> None:
     assert FLOAT_PARAMS and INT_PARAMS
 
 
-def test_mav_param_type_values() -> None:
-    assert pc.MavParamType.INT32 == 6 and pc.MavParamType.REAL32 == 9
-
-
 def test_int_is_sent_bytewise_not_as_a_float() -> None:
     wire = pc.encode_param(PARAMETERS["SIM_SEED"], 7)
     assert wire.type is pc.MavParamType.INT32

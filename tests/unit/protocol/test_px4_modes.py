@@ -10,9 +10,8 @@ from hypothesis import strategies as st
 
 from uavm_sitl.contracts.errors import UavmError
 from uavm_sitl.contracts.errors import UnknownModeError
+from uavm_sitl.contracts.protocol.enums import MavModeFlag
 from uavm_sitl.contracts.protocol.px4_modes import (
-    MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-    MAV_MODE_FLAG_SAFETY_ARMED,
     Px4Mode,
     custom_mode,
     mode_from_custom_mode,
@@ -69,14 +68,14 @@ def test_do_set_mode(p1: float, p2: float, p3: float, mode: Px4Mode) -> None:
 
 
 def test_do_set_mode_default_p3_is_none() -> None:
-    assert mode_from_do_set_mode(MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6) is Px4Mode.OFFBOARD
+    assert mode_from_do_set_mode(MavModeFlag.CUSTOM_MODE_ENABLED, 6) is Px4Mode.OFFBOARD
 
 
 @pytest.mark.parametrize(
     ("p1", "p2", "p3", "message"),
     [
         (0, 4, 3, "CUSTOM_MODE_ENABLED"),
-        (MAV_MODE_FLAG_SAFETY_ARMED, 4, 3, "CUSTOM_MODE_ENABLED"),
+        (MavModeFlag.SAFETY_ARMED, 4, 3, "CUSTOM_MODE_ENABLED"),
         (math.nan, 4, 3, "param1"),
         (1, math.nan, 3, "param2"),
         (1, 4.5, 3, "param2"),

@@ -6,6 +6,7 @@ directory, nothing else touches the file system or a socket).
 
 - :mod:`.dialect`      ``load_dialect()``, ``dialect_xml_text()``
 - :mod:`.frames`       ENU/FLU (inside) <-> NED/FRD (on MAVLink)
+- :mod:`.enums`        the common.xml enum values both sides use (MAV_SEVERITY, MAV_STATE, ...)
 - :mod:`.px4_modes`    ``Px4Mode`` and its custom_mode / DO_SET_MODE encodings
 - :mod:`.param_codec`  registry ``Param`` <-> PARAM_VALUE / PARAM_SET fields
 - :mod:`.param_wire`   exact value bytes through pymavlink messages

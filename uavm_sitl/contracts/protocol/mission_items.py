@@ -2,8 +2,8 @@
 
 The vehicle (:mod:`firmware_sim.core.flight.mission`) accepts exactly these frames and
 commands; the ground client's mission files (:mod:`gcs.mission_file`) produce only
-these. Values are common.xml's and the UAV-M dialect's (uavm.xml); tests check them
-against the generated dialect.
+these. Values are common.xml's and the UAV-M dialect's (uavm.xml);
+tests/unit/protocol/test_enums.py checks them against the generated dialect.
 
 Interface
 ---------
@@ -32,13 +32,15 @@ import operator
 import struct
 from dataclasses import dataclass
 from enum import IntEnum
-from typing import ClassVar, Self, SupportsIndex
+from typing import ClassVar, Final, Self, SupportsIndex
+
+from uavm_sitl.contracts.protocol.enums import MavMissionType
 
 #: MISSION_ITEM_INT's x/y scale for local frames and the end-effector item (m * 1e4) and for global ones (degE7).
 LOCAL_XY_SCALE = 1e4
 GLOBAL_XY_SCALE = 1e7
-#: MAV_MISSION_TYPE_MISSION, the only mission type that holds items on this vehicle.
-MISSION_TYPE_MISSION = 0
+#: The only mission type that holds items on this vehicle.
+MISSION_TYPE_MISSION: Final = MavMissionType.MISSION
 
 
 class MavFrame(IntEnum):

@@ -14,9 +14,9 @@ Interface:
 - :func:`custom_mode` -- ``(main, sub)`` -> custom_mode;
 - :func:`mode_from_custom_mode`, :func:`mode_from_main_sub`,
   :func:`mode_from_do_set_mode`, :func:`mode_from_label` -- decoding, raising
-  :class:`~uavm_sitl.contracts.errors.UnknownModeError` for anything else;
-- :data:`MAV_MODE_FLAG_CUSTOM_MODE_ENABLED`, :data:`MAV_MODE_FLAG_SAFETY_ARMED`,
-  :data:`MAV_AUTOPILOT_PX4`, :data:`MAV_CMD_DO_SET_MODE`.
+  :class:`~uavm_sitl.contracts.errors.UnknownModeError` for anything else.
+
+The MAVLink values named here (MAV_MODE_FLAG, MAV_AUTOPILOT) are :mod:`.enums`'.
 """
 
 from __future__ import annotations
@@ -25,11 +25,8 @@ import math
 from enum import IntEnum
 
 from uavm_sitl.contracts.errors import UnknownModeError
+from uavm_sitl.contracts.protocol.enums import MavModeFlag
 
-MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
-MAV_MODE_FLAG_SAFETY_ARMED = 128
-MAV_AUTOPILOT_PX4 = 12
-MAV_CMD_DO_SET_MODE = 176
 
 # PX4 px4_custom_mode.h
 MAIN_POSCTL = 3
@@ -124,7 +121,7 @@ def mode_from_do_set_mode(param1: float, param2: float, param3: float = math.nan
     such as the armed flag MAVSDK copies in, are ignored as PX4 does).
     """
     base = _integral("param1 (base mode)", param1)
-    if not base & MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+    if not base & MavModeFlag.CUSTOM_MODE_ENABLED:
         raise UnknownModeError(
             f"DO_SET_MODE base mode {base} lacks MAV_MODE_FLAG_CUSTOM_MODE_ENABLED; only PX4 custom modes are supported"
         )
