@@ -43,12 +43,12 @@ from gcs.commands_logic import (
     ee_target,
     px4_label,
     uav_target,
-    wrap180,
 )
 from gcs.commands_view import vector
 from gcs.errors import NoVehicle, Refused
 from gcs.link import WARNING_LEVEL, Link, SimClock, first
 from uavm_sitl.contracts.errors import UavmError
+from uavm_sitl.contracts.rotations import wrap_180
 
 #: Simulation seconds for a command's effect to show in telemetry (HEARTBEAT is 1 Hz of simulation time).
 CONFIRM_S = 3.0
@@ -215,7 +215,7 @@ def _goto_report(target: UavTarget, pv: Any, yaw_deg: float | None, frame: str) 
     p = pv.position
     ned = (float(p.north_m), float(p.east_m), float(p.down_m))
     error = target.error_m(*ned)
-    yaw_error = None if target.yaw_ned_deg is None or yaw_deg is None else abs(wrap180(yaw_deg - target.yaw_ned_deg))
+    yaw_error = None if target.yaw_ned_deg is None or yaw_deg is None else abs(wrap_180(yaw_deg - target.yaw_ned_deg))
     data = {"target_ned_m": target.ned, "target_enu_m": target.enu, "position_ned_m": ned,
             "position_enu_m": (ned[1], ned[0], -ned[2]), "error_m": error, "yaw_error_deg": yaw_error, "frame": frame}  # fmt: skip
     return error, yaw_error, data

@@ -49,7 +49,7 @@ from uavm_sitl.contracts.limits import (
 )
 from uavm_sitl.contracts.params import PARAMETERS, Param
 from uavm_sitl.contracts.protocol.enums import MissionState
-from uavm_sitl.contracts.protocol.frames import matrix_from_rpy
+from uavm_sitl.contracts.rotations import matrix_from_rpy, wrap_180
 
 Frame = Literal["enu", "ned"]
 _F32 = struct.Struct("<f")
@@ -68,12 +68,6 @@ def f32_decimal(value: float) -> float:
         if f32(candidate) == wire:
             return candidate + 0.0
     return wire
-
-
-def wrap180(deg: float) -> float:
-    """``deg`` wrapped to (-180, 180]."""
-    wrapped = math.remainder(deg, 360.0)
-    return 180.0 if wrapped == -180.0 else wrapped + 0.0
 
 
 # --- UAV position set-points ------------------------------------------------------------------
@@ -126,7 +120,7 @@ def uav_target(x: float, y: float, z: float, frame: Frame = "enu", yaw_deg: floa
         raise UavmError(f"goto: z {z:g} puts the UAV {up:g} m above home, outside (0, {MAX_UP_M:g}] m (frame {frame}: {hint})")
     yaw_ned = None
     if yaw_deg is not None:
-        yaw_ned = wrap180(90.0 - yaw_deg) if frame == "enu" else wrap180(yaw_deg)
+        yaw_ned = wrap_180(90.0 - yaw_deg) if frame == "enu" else wrap_180(yaw_deg)
     return UavTarget(north + 0.0, east + 0.0, down + 0.0, yaw_ned)
 
 
@@ -161,8 +155,8 @@ class EeTarget:
         The orientation error is the angle of fR_e^T fR_e^des (geodesic, whatever the RPY branch).
         """
         position = math.dist((state["x"], state["y"], state["z"]), (self.x, self.y, self.z))
-        actual = matrix_from_rpy(state["roll"], state["pitch"], state["yaw"])
-        wanted = matrix_from_rpy(self.roll, self.pitch, self.yaw)
+        actual = matrix_from_rpy((state["roll"], state["pitch"], state["yaw"]))
+        wanted = matrix_from_rpy((self.roll, self.pitch, self.yaw))
         cos = (float((actual.T @ wanted).trace()) - 1.0) / 2.0
         return position, math.acos(max(-1.0, min(1.0, cos)))
 

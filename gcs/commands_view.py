@@ -19,8 +19,9 @@ from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-from gcs.commands_logic import ParamRow, show_value, wrap180
+from gcs.commands_logic import ParamRow, show_value
 from uavm_sitl.contracts.protocol.enums import MissionState
+from uavm_sitl.contracts.rotations import wrap_180
 
 MISSION_STATES = {int(s): s.name.lower().replace("_", " ") for s in MissionState}  # 3: "active"
 Vec3 = tuple[float, float, float]
@@ -89,7 +90,7 @@ class VehicleStatus:
     def attitude_flu_deg(self) -> Vec3 | None:
         """(roll, pitch, yaw) of FLU in ENU: roll the same, pitch negated, yaw = 90 - NED yaw."""
         a = self.attitude_frd_deg
-        return None if a is None else (a[0], -a[1], wrap180(90.0 - a[2]))
+        return None if a is None else (a[0], -a[1], wrap_180(90.0 - a[2]))
 
     def as_json(self) -> dict[str, Any]:
         out: dict[str, Any] = {

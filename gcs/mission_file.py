@@ -70,6 +70,7 @@ from uavm_sitl.contracts.protocol.mission_items import (
     here_xy,
     is_here,
 )
+from uavm_sitl.contracts.rotations import wrap_180
 
 FORMAT_VERSION = 1
 Frame = Literal["enu", "ned"]
@@ -221,12 +222,6 @@ def _number(kind: str, name: str, value: object, *, optional: bool = False) -> f
     return number + 0.0  # no negative zero
 
 
-def _wrap180(deg: float) -> float:
-    """``deg`` wrapped to (-180, 180] (exact: math.remainder rounds nothing)."""
-    wrapped = math.remainder(deg, 360.0)
-    return 180.0 if wrapped == -180.0 else wrapped + 0.0
-
-
 def _set(obj: object, name: str, value: object) -> None:
     object.__setattr__(obj, name, value)  # normalising a frozen dataclass in __post_init__
 
@@ -272,7 +267,7 @@ class Waypoint:
     def __post_init__(self) -> None:
         _normalise(self, ("x", "y", "z", "hold_s"), ("yaw_deg", "radius_m"))
         if self.yaw_deg is not None:
-            _set(self, "yaw_deg", _wrap180(self.yaw_deg))
+            _set(self, "yaw_deg", wrap_180(self.yaw_deg))
 
 
 @dataclass(frozen=True)
@@ -318,7 +313,7 @@ class Hold:
         _normalise(self, ("s",), ("x", "y", "z", "yaw_deg"))
         _pair(self.x, self.y)
         if self.yaw_deg is not None:
-            _set(self, "yaw_deg", _wrap180(self.yaw_deg))
+            _set(self, "yaw_deg", wrap_180(self.yaw_deg))
 
 
 @dataclass(frozen=True)
@@ -425,7 +420,7 @@ class MissionPlan:
 
     def yaw_ned_deg(self, yaw_deg: float) -> float:
         """MAVLink (NED) yaw in deg, wrapped to (-180, 180], of a UAV yaw written in this plan's frame."""
-        return _wrap180(90.0 - yaw_deg) if self.frame == "enu" else _wrap180(yaw_deg)
+        return wrap_180(90.0 - yaw_deg) if self.frame == "enu" else wrap_180(yaw_deg)
 
     def resolved_z(self) -> list[float | None]:
         """For each item, the z (plan's frame) of a :class:`Hold` as flown (its own or the implied one); None for others."""
@@ -771,8 +766,8 @@ class _Decoder:
         if not math.isfinite(p4):
             return p4  # refused with the field's name
         if self.frame == "ned":
-            return _wrap180(_nice_f32(p4))
-        return _nicest(_wrap180(90.0 - p4), lambda c: _f32(_wrap180(90.0 - c)), p4)
+            return wrap_180(_nice_f32(p4))
+        return _nicest(wrap_180(90.0 - p4), lambda c: _f32(wrap_180(90.0 - c)), p4)
 
     def _up(self, mav_frame: MavFrame, z: float) -> float:
         """Altitude above home (m) of a z field."""

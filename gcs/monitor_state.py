@@ -69,7 +69,7 @@ from typing import Any, Final, NamedTuple
 
 from gcs.json_values import finite_json
 from uavm_sitl.contracts.errors import ProtocolError, UnknownModeError
-from uavm_sitl.contracts.protocol.frames import enu_from_ned, wrap_pi
+from uavm_sitl.contracts.protocol.frames import enu_from_ned, yaw_enu_from_ned
 from uavm_sitl.contracts.protocol.enums import (
     MavAutopilot,
     MavBatteryChargeState,
@@ -641,8 +641,7 @@ class MonitorState:
 
     def _attitude(self, msg: Any, wall_s: float) -> None:
         roll, pitch, yaw = msg.roll, msg.pitch, msg.yaw
-        # frames.py: roll_frd = roll_flu, pitch_frd = -pitch_flu, yaw_ned = pi/2 - yaw_enu
-        flu = (roll, -pitch, wrap_pi(math.pi / 2 - yaw))
+        flu = (roll, -pitch, yaw_enu_from_ned(yaw))  # roll_frd = roll_flu, pitch_frd = -pitch_flu
         self._uav.update(attitude_frd_ned_deg=_deg((roll, pitch, yaw)), attitude_flu_enu_deg=_deg(flu),
                          body_rates_frd_deg_s=_deg((msg.rollspeed, msg.pitchspeed, msg.yawspeed)))  # fmt: skip
 

@@ -25,7 +25,7 @@ from pymavlink import mavutil
 
 from firmware_sim.core.control.compliance import ComplianceController, ComplianceGains
 from firmware_sim.core.kinematics import transform_T
-from uavm_sitl.contracts.rotations import rate_map
+from uavm_sitl.contracts.rotations import matrices_from_rpy, matrix_from_rpy, rate_map, rpy_rates, wrap_pi_array
 from gcs.cli import main as gcs_main
 from uavm_sitl.orchestration.cli import main as sitl_main
 from gcs.record import ArmingWatch, output_paths, parse_rates, summary_line
@@ -53,11 +53,8 @@ from uavm_sitl.orchestration.recording_report import (
     hermite,
     infer_scenario,
     origin_row,
-    rotation_matrices,
-    rpy_rates,
     solve_ee_setpoint,
     window_end,
-    wrap,
 )
 from uavm_sitl.contracts.errors import UavmError
 from uavm_sitl.contracts.params import ParamSet
@@ -321,12 +318,12 @@ def test_eq26_solved_for_the_setpoint_gives_it_back(x: list[float], xdot: list[f
     controller = ComplianceController(ComplianceGains.from_params(params))
     x_e = np.array(x) * np.array([1, 1, 1, 1.2, 1.2, 2.5])  # pitch within +-1.2 rad: T is regular
     x_des = x_e + np.array(step)
-    x_des[3:] = wrap(x_des[3:])
-    T = transform_T(rotation_matrices(x_e[None, 3:])[0], x_e[3:])
+    x_des[3:] = wrap_pi_array(x_des[3:])
+    T = transform_T(matrices_from_rpy(x_e[None, 3:])[0], x_e[3:])
     eta_m = controller.update(x_e, np.array(xdot), x_des, np.eye(6), T, np.zeros(6)).eta_m  # the vehicle's eq. (26)
     solved = solve_ee_setpoint(x_e[None], np.array(xdot)[None], eta_m[None], Gains.from_params(dict(params)))[0]
     error = solved - x_des
-    error[3:] = wrap(error[3:])
+    error[3:] = wrap_pi_array(error[3:])
     assert np.abs(error).max() < 1e-9
 
 
@@ -360,10 +357,10 @@ def test_hermite_is_exact_for_cubics_and_holds_outside() -> None:
 @settings(max_examples=100, deadline=None)
 @given(st.floats(-3.0, 3.0), st.floats(-1.4, 1.4), st.floats(-3.1, 3.1), st.lists(st.floats(-2, 2), min_size=3, max_size=3))
 def test_attitude_and_rates_convert_like_the_vehicle(roll: float, pitch: float, yaw: float, w: list[float]) -> None:
-    R_enu_flu = frames.matrix_from_rpy(roll, pitch, yaw)
+    R_enu_flu = matrix_from_rpy((roll, pitch, yaw))
     a = frames.attitude_fields(R_enu_flu, w)  # what ATTITUDE carries (NED/FRD)
     rpy = attitude_enu_flu(np.array([a.roll]), np.array([a.pitch]), np.array([a.yaw]))[0]
-    assert np.allclose(rotation_matrices(rpy[None])[0], R_enu_flu, atol=1e-9)
+    assert np.allclose(matrices_from_rpy(rpy[None])[0], R_enu_flu, atol=1e-9)
     w_flu = np.array(frames.flu_from_frd((a.rollspeed, a.pitchspeed, a.yawspeed)))
     assert np.allclose(rate_map(rpy) @ rpy_rates(rpy[None], w_flu[None])[0], w, atol=1e-9)
 

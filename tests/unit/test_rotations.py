@@ -1,16 +1,28 @@
+"""RPY angles and matrices, rate maps and angle wrapping (uavm_sitl.contracts.rotations), for one pose and for rows."""
+
 from __future__ import annotations
 
+import math
+
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from uavm_sitl.contracts.rotations import (
+    matrices_from_rpy,
     matrix_from_rpy,
     rate_map,
     rate_map_derivative,
     rate_map_inverse,
+    rpy_angles,
     rpy_from_matrix,
+    rpy_rates,
     skew,
+    wrap_180,
+    wrap_angle,
+    wrap_pi,
+    wrap_pi_array,
 )
 
 angle = st.floats(-3.1, 3.1)
@@ -44,3 +56,23 @@ def test_skew_is_the_cross_product() -> None:
     rng = np.random.default_rng(1)
     a, b = rng.normal(size=3), rng.normal(size=3)
     assert np.allclose(skew(a) @ b, np.cross(a, b))
+
+
+@given(angle, pitch, angle, rate, rate, rate)
+@settings(max_examples=60)
+def test_the_row_functions_are_the_single_pose_ones_row_by_row(a: float, b: float, g: float, p: float, q: float, r: float) -> None:
+    rpy, w = np.array(((a, b, g), (g, -b, a))), np.array(((p, q, r), (r, p, q)))
+    for i in range(2):
+        assert np.allclose(matrices_from_rpy(rpy)[i], matrix_from_rpy(rpy[i]), atol=1e-15)
+        assert np.allclose(rpy_rates(rpy, w)[i], rate_map_inverse(rpy[i]) @ w[i], atol=1e-12)
+    assert rpy_angles(matrix_from_rpy(rpy[0]).tolist()) == tuple(rpy_from_matrix(matrix_from_rpy(rpy[0])))
+
+
+def test_wrapping() -> None:
+    assert wrap_pi(math.pi) == math.pi and wrap_pi(-math.pi) == math.pi
+    assert wrap_pi(3 * math.pi / 2) == pytest.approx(-math.pi / 2)
+    assert wrap_180(-180.0) == 180.0 and wrap_180(540.0) == 180.0 and wrap_180(-270.0) == 90.0
+    assert math.copysign(1.0, wrap_180(-360.0)) == 1.0  # no negative zero
+    angles = np.array((-3 * math.pi, -math.pi, 0.5, math.pi, 7.0))
+    assert np.allclose(wrap_pi_array(angles), [math.pi, math.pi, 0.5, math.pi, 7.0 - 2 * math.pi])
+    assert all(abs(wrap_angle(x) - wrap_pi(x)) < 1e-12 for x in (0.5, 4.0, -4.0, 100.0))

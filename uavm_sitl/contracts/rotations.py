@@ -1,14 +1,19 @@
-"""RPY angles, their rate maps Q and the skew operator (paper, Section II notation).
+"""RPY angles, their rate maps Q, angle wrapping and the skew operator (paper, Section II notation),
+for the vehicle and the ground side alike (frames at the MAVLink edge: :mod:`.protocol.frames`).
 
-Convention (DESIGN.md): R = Rz(gamma) Ry(beta) Rx(alpha), angles in rad. ``Q`` maps
-RPY rates to the angular velocity expressed in the rotated (body) frame, as the
-paper's ``w_f = fQ_g * d/dt(g phi_f)`` and ``w_e = eQ_f * d/dt(f phi_e)``.
+Convention: R = Rz(gamma) Ry(beta) Rx(alpha), angles in rad (roll alpha, pitch beta, yaw
+gamma; beta in [-pi/2, pi/2]). ``Q`` maps RPY rates to the angular velocity expressed in the
+rotated (body) frame, as the paper's ``w_f = fQ_g * d/dt(g phi_f)`` and ``w_e = eQ_f * d/dt(f phi_e)``.
 
 Scalar ``math`` is used on purpose: these run every 1 ms step and numpy's per-call
-overhead on 3-vectors is larger than the arithmetic (see shared/notes/performance.md).
-The per-step code works on Python floats: ``rpy_angles``, ``quaternion_rows``,
-``rate_map_inverse_rows`` and the 3x3 helpers at the end take and return floats
-(matrices as rows), the other functions ndarrays.
+overhead on 3-vectors is larger than the arithmetic. The per-step code works on Python
+floats: ``rpy_angles``, ``quaternion_rows``, ``rate_map_inverse_rows`` and the 3x3 helpers
+take and return floats (matrices as rows), the other single-pose functions ndarrays (or any
+sequence of three angles). The functions at the end do the same for n poses at once (rows
+of an ndarray: the recording report's time series).
+
+Wrapping: :func:`wrap_angle` (atan2, what the controllers use every step), :func:`wrap_pi`
+(exact, (-pi, pi]), :func:`wrap_180` (degrees, exact, (-180, 180]), :func:`wrap_pi_array`.
 """
 
 from __future__ import annotations
@@ -108,8 +113,20 @@ def skew(v: Array) -> Array:
 
 
 def wrap_angle(angle: float) -> float:
-    """Wrap an angle to (-pi, pi]."""
+    """Wrap an angle to [-pi, pi] through atan2 (within an ulp or two; the controllers' wrap, eq. 18)."""
     return math.atan2(math.sin(angle), math.cos(angle))
+
+
+def wrap_pi(angle: float) -> float:
+    """``angle`` wrapped to (-pi, pi], exactly (math.remainder rounds nothing)."""
+    wrapped = math.remainder(angle, 2.0 * math.pi)
+    return math.pi if wrapped == -math.pi else wrapped
+
+
+def wrap_180(deg: float) -> float:
+    """``deg`` wrapped to (-180, 180], exactly; no negative zero."""
+    wrapped = math.remainder(deg, 360.0)
+    return 180.0 if wrapped == -180.0 else wrapped + 0.0
 
 
 # --- 3-vectors and 3x3 matrices on Python floats -------------------------------------
@@ -139,3 +156,31 @@ def mat3_T_mat3(A: Rows, B: Rows) -> Rows3:
         (a02 * b00 + a12 * b10 + a22 * b20, a02 * b01 + a12 * b11 + a22 * b21, a02 * b02 + a12 * b12 + a22 * b22),
     )
 
+
+# --- n poses at once (rows of ndarrays) ---------------------------------------------------
+def matrices_from_rpy(rpy: Array) -> Array:
+    """(n, 3, 3) R = Rz(yaw) Ry(pitch) Rx(roll) of each row of ``rpy`` (n, 3)."""
+    ca, sa = np.cos(rpy[:, 0]), np.sin(rpy[:, 0])
+    cb, sb = np.cos(rpy[:, 1]), np.sin(rpy[:, 1])
+    cg, sg = np.cos(rpy[:, 2]), np.sin(rpy[:, 2])
+    return np.stack(
+        (
+            np.stack((cg * cb, cg * sb * sa - sg * ca, cg * sb * ca + sg * sa), axis=-1),
+            np.stack((sg * cb, sg * sb * sa + cg * ca, sg * sb * ca - cg * sa), axis=-1),
+            np.stack((-sb, cb * sa, cb * ca), axis=-1),
+        ),
+        axis=1,
+    )
+
+
+def rpy_rates(rpy: Array, w_body: Array) -> Array:
+    """d/dt of RPY (rows, rad/s) from the body angular velocity (rows): Q(rpy)^-1 w (Q of :func:`rate_map`)."""
+    ca, sa = np.cos(rpy[:, 0]), np.sin(rpy[:, 0])
+    cb, tb = np.cos(rpy[:, 1]), np.tan(rpy[:, 1])
+    p, q, r = w_body[:, 0], w_body[:, 1], w_body[:, 2]
+    return np.column_stack((p + sa * tb * q + ca * tb * r, ca * q - sa * r, (sa * q + ca * r) / cb))
+
+
+def wrap_pi_array(angle: Array) -> Array:
+    """Angles (any ndarray) wrapped to (-pi, pi]."""
+    return np.pi - np.mod(np.pi - angle, 2.0 * np.pi)

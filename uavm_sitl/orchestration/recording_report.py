@@ -80,6 +80,7 @@ from numpy.typing import NDArray
 from gcs.recording import MAVLINK_TOPIC_PREFIX, Recording, read_recording
 from uavm_sitl.contracts.errors import ParameterError, UavmError
 from uavm_sitl.contracts.params import ParamSet, parse_assignments
+from uavm_sitl.contracts.rotations import matrices_from_rpy, rpy_rates, wrap_pi_array
 from uavm_sitl.orchestration.scenarios import SCENARIOS, Scenario, get_scenario
 
 Array = NDArray[np.float64]
@@ -298,21 +299,6 @@ def _recorded_params(recording: Recording, sysid: int) -> dict[str, float]:
 
 
 # --- pure helpers --------------------------------------------------------------------------------
-def rotation_matrices(rpy: Array) -> Array:
-    """(n, 3, 3) R = Rz(yaw) Ry(pitch) Rx(roll) of each row of ``rpy`` (n, 3)."""
-    ca, sa = np.cos(rpy[:, 0]), np.sin(rpy[:, 0])
-    cb, sb = np.cos(rpy[:, 1]), np.sin(rpy[:, 1])
-    cg, sg = np.cos(rpy[:, 2]), np.sin(rpy[:, 2])
-    return np.stack(
-        (
-            np.stack((cg * cb, cg * sb * sa - sg * ca, cg * sb * ca + sg * sa), axis=-1),
-            np.stack((sg * cb, sg * sb * sa + cg * ca, sg * sb * ca - cg * sa), axis=-1),
-            np.stack((-sb, cb * sa, cb * ca), axis=-1),
-        ),
-        axis=1,
-    )
-
-
 def interpolate(t: Array, values: Array, grid_t: Array) -> Array:
     """Columns of ``values`` (rows at times ``t``) linearly interpolated at ``grid_t``, held outside."""
     values = values.reshape(values.shape[0], -1)
@@ -341,35 +327,22 @@ def hermite(t: Array, values: Array, rates: Array, grid_t: Array) -> Array:
     )  # fmt: skip
 
 
-def rpy_rates(rpy: Array, w_body: Array) -> Array:
-    """d/dt of RPY (rows) from the body angular velocity: Q(rpy)^-1 w (Q of :func:`uavm_sitl.contracts.rotations.rate_map`)."""
-    ca, sa = np.cos(rpy[:, 0]), np.sin(rpy[:, 0])
-    cb, tb = np.cos(rpy[:, 1]), np.tan(rpy[:, 1])
-    p, q, r = w_body[:, 0], w_body[:, 1], w_body[:, 2]
-    return np.column_stack((p + sa * tb * q + ca * tb * r, ca * q - sa * r, (sa * q + ca * r) / cb))
-
-
 def hold(t: Array, values: Array, grid_t: Array) -> Array:
     """Rows of ``values`` sample-and-held at ``grid_t`` (the first row before the first sample)."""
     index = np.clip(np.searchsorted(t, grid_t + 1e-9, side="right") - 1, 0, t.size - 1)
     return values.reshape(values.shape[0], -1)[index]
 
 
-def wrap(angle: Array) -> Array:
-    """Angles wrapped to (-pi, pi]."""
-    return np.pi - np.mod(np.pi - angle, 2.0 * np.pi)
-
-
 def pose_error(x_des: Array, x_e: Array) -> Array:
     """x_des - x_e per row, the RPY differences wrapped (eq. 26's error)."""
     e = x_des - x_e
-    e[:, 3:] = wrap(e[:, 3:])
+    e[:, 3:] = wrap_pi_array(e[:, 3:])
     return e
 
 
 def attitude_enu_flu(roll: Array, pitch: Array, yaw: Array) -> Array:
     """(n, 3) RPY of gR_f (ENU/FLU) from ATTITUDE's NED/FRD angles (:mod:`uavm_sitl.contracts.protocol.frames`)."""
-    return np.column_stack((roll, -pitch, wrap(np.pi / 2.0 - yaw)))
+    return np.column_stack((roll, -pitch, wrap_pi_array(np.pi / 2.0 - yaw)))
 
 
 @dataclass(frozen=True)
@@ -393,10 +366,10 @@ def solve_ee_setpoint(x_e: Array, xdot_e: Array, eta_m: Array, gains: Gains) -> 
     out = np.empty_like(x_e)
     for i in range(x_e.shape[0]):
         rpy = x_e[i, 3:]
-        T = transform_T(rotation_matrices(rpy[None, :])[0], rpy)
+        T = transform_T(matrices_from_rpy(rpy[None, :])[0], rpy)
         wrench = np.linalg.solve(T.T, eta_m[i])
         out[i] = x_e[i] + (wrench + gains.K_d * xdot_e[i]) / gains.K_p
-    out[:, 3:] = wrap(out[:, 3:])
+    out[:, 3:] = wrap_pi_array(out[:, 3:])
     return out
 
 
@@ -448,7 +421,7 @@ def infer_scenario(force: Array) -> str:
 
 def _matches(change: SetpointChange, target: Sequence[float]) -> bool:
     d = np.abs(np.array(change.x_e) - np.array(target))
-    d[3:] = np.abs(wrap(d[3:]))
+    d[3:] = np.abs(wrap_pi_array(d[3:]))
     return bool(d[:3].max() <= MATCH_POSITION_M and d[3:].max() <= MATCH_ANGLE_RAD)
 
 
@@ -523,7 +496,7 @@ def build_series(
     uav_rpy_samples = attitude_enu_flu(att.fields["roll"], att.fields["pitch"], att.fields["yaw"])
     rates = np.column_stack((att.fields["rollspeed"], -att.fields["pitchspeed"], -att.fields["yawspeed"]))  # FRD -> FLU
     uav_rpy = _angles(att.t, uav_rpy_samples, rpy_rates(uav_rpy_samples, rates), t)
-    R_f = rotation_matrices(uav_rpy)
+    R_f = matrices_from_rpy(uav_rpy)
     pos_enu = np.column_stack((lpn.fields["y"], lpn.fields["x"], -lpn.fields["z"]))
     vel_enu = np.column_stack((lpn.fields["vy"], lpn.fields["vx"], -lpn.fields["vz"]))
     r_f = hermite(lpn.t, pos_enu, vel_enu, t)
@@ -592,7 +565,7 @@ def build_series(
 
 def _angles(t: Array, rpy: Array, rates: Array, grid_t: Array) -> Array:
     """RPY interpolated (Hermite, with their rates) with each angle unwrapped first, wrapped back after."""
-    return wrap(hermite(t, np.unwrap(rpy, axis=0), rates, grid_t))
+    return wrap_pi_array(hermite(t, np.unwrap(rpy, axis=0), rates, grid_t))
 
 
 def _pose(t: Array, pose: Array, rate: Array, grid_t: Array) -> Array:

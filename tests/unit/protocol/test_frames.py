@@ -28,6 +28,10 @@ def _rot(r: float, p: float, y: float) -> np.ndarray:
     return sim_rotations.matrix_from_rpy(np.array([r, p, y]))
 
 
+def _rpy(m: np.ndarray) -> tuple[float, float, float]:
+    return sim_rotations.rpy_angles(m.tolist())
+
+
 def _angle_close(a: float, b: float, tol: float = 1e-9) -> bool:
     return abs(math.remainder(a - b, 2 * math.pi)) < tol
 
@@ -64,18 +68,18 @@ def test_level_facing_east_is_ned_yaw_plus_90_deg() -> None:
     r_ned_frd = fr.ned_frd_from_enu_flu(np.eye(3))
     expected = np.array([[0, -1, 0], [1, 0, 0], [0, 0, 1]], dtype=float)  # Rz(+90 deg)
     assert np.allclose(r_ned_frd, expected)
-    roll, p, yaw = fr.rpy_from_matrix(r_ned_frd)
+    roll, p, yaw = _rpy(r_ned_frd)
     assert roll == pytest.approx(0.0) and p == pytest.approx(0.0) and yaw == pytest.approx(math.pi / 2)
 
 
 def test_facing_north_is_ned_yaw_zero() -> None:
-    roll, p, yaw = fr.rpy_from_matrix(fr.ned_frd_from_enu_flu(_rot(0, 0, math.pi / 2)))
+    roll, p, yaw = _rpy(fr.ned_frd_from_enu_flu(_rot(0, 0, math.pi / 2)))
     assert (roll, p, yaw) == pytest.approx((0.0, 0.0, 0.0), abs=1e-12)
 
 
 def test_ned_yaw_turns_clockwise_seen_from_above() -> None:
     # ENU yaw +30 deg turns left (towards north) from east: NED yaw 60 deg
-    *_, yaw = fr.rpy_from_matrix(fr.ned_frd_from_enu_flu(_rot(0, 0, math.radians(30))))
+    *_, yaw = _rpy(fr.ned_frd_from_enu_flu(_rot(0, 0, math.radians(30))))
     assert yaw == pytest.approx(math.radians(60))
 
 
@@ -86,7 +90,7 @@ def test_nose_down_is_negative_mavlink_pitch() -> None:
     assert nose_enu[2] < 0  # the nose points below the horizon
     r_ned_frd = fr.ned_frd_from_enu_flu(r_enu_flu)
     assert (r_ned_frd @ np.array([1.0, 0.0, 0.0]))[2] > 0  # nose points down in NED (+z)
-    roll, p, yaw = fr.rpy_from_matrix(r_ned_frd)
+    roll, p, yaw = _rpy(r_ned_frd)
     assert p == pytest.approx(-beta) and roll == pytest.approx(0.0) and yaw == pytest.approx(math.pi / 2)
 
 
@@ -94,7 +98,7 @@ def test_right_wing_down_is_positive_roll_in_both() -> None:
     alpha = 0.2  # FLU roll about +x (forward): the left wing (+y) goes up, the right wing down
     r_enu_flu = _rot(alpha, 0, 0)
     assert (r_enu_flu @ np.array([0.0, 1.0, 0.0]))[2] > 0
-    roll, p, _ = fr.rpy_from_matrix(fr.ned_frd_from_enu_flu(r_enu_flu))
+    roll, p, _ = _rpy(fr.ned_frd_from_enu_flu(r_enu_flu))
     assert roll == pytest.approx(alpha) and p == pytest.approx(0.0)
 
 
@@ -103,7 +107,7 @@ def test_right_wing_down_is_positive_roll_in_both() -> None:
 def test_rpy_rule_roll_same_pitch_negated_yaw_mirrored(a: tuple[float, float, float]) -> None:
     r_ned_frd = T_NED_ENU @ _rot(*a) @ T_FLU_FRD
     assert np.allclose(fr.ned_frd_from_enu_flu(_rot(*a)), r_ned_frd, atol=1e-12)
-    roll, p, yaw = fr.rpy_from_matrix(r_ned_frd)
+    roll, p, yaw = _rpy(r_ned_frd)
     assert _angle_close(roll, a[0], 1e-7)
     assert p == pytest.approx(-a[1], abs=1e-9)
     assert _angle_close(yaw, fr.yaw_ned_from_enu(a[2]), 1e-7)
@@ -114,16 +118,6 @@ def test_rpy_rule_roll_same_pitch_negated_yaw_mirrored(a: tuple[float, float, fl
 def test_attitude_round_trip(a: tuple[float, float, float]) -> None:
     r = _rot(*a)
     assert np.allclose(fr.enu_flu_from_ned_frd(fr.ned_frd_from_enu_flu(r)), r, atol=1e-12)
-
-
-@settings(max_examples=200, deadline=None, derandomize=True)
-@given(rpy)
-def test_matrix_rpy_round_trip_and_agrees_with_the_simulator(a: tuple[float, float, float]) -> None:
-    m = fr.matrix_from_rpy(*a)
-    assert np.allclose(m, _rot(*a), atol=1e-15)
-    back = fr.rpy_from_matrix(m)
-    assert np.allclose(fr.matrix_from_rpy(*back), m, atol=1e-12)
-    assert np.allclose(back, sim_rotations.rpy_from_matrix(m), atol=1e-12)
 
 
 # --- yaw -------------------------------------------------------------------------------
@@ -141,12 +135,6 @@ def test_yaw_round_trip_and_range(y: float) -> None:
     ned = fr.yaw_ned_from_enu(y)
     assert -math.pi < ned <= math.pi
     assert _angle_close(fr.yaw_enu_from_ned(ned), y, 1e-9)
-
-
-def test_wrap_pi() -> None:
-    assert fr.wrap_pi(math.pi) == math.pi
-    assert fr.wrap_pi(-math.pi) == math.pi
-    assert fr.wrap_pi(3 * math.pi / 2) == pytest.approx(-math.pi / 2)
 
 
 # --- quaternions -------------------------------------------------------------------------
@@ -195,7 +183,7 @@ def test_attitude_fields_hand_checked() -> None:
 def test_attitude_and_quaternion_payloads_agree(a: tuple[float, float, float], w: tuple[float, float, float]) -> None:
     att = fr.attitude_fields(_rot(*a), w)
     quat = fr.attitude_quaternion_fields(_rot(*a), w)
-    m_euler = fr.matrix_from_rpy(att.roll, att.pitch, att.yaw)
+    m_euler = _rot(att.roll, att.pitch, att.yaw)
     m_quat = fr.matrix_from_quaternion((quat.q1, quat.q2, quat.q3, quat.q4))
     assert np.allclose(m_euler, m_quat, atol=1e-9)
     assert (att.rollspeed, att.pitchspeed, att.yawspeed) == (quat.rollspeed, quat.pitchspeed, quat.yawspeed)

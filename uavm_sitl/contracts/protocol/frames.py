@@ -1,7 +1,7 @@
 """Frame conversions at the MAVLink edge, and nowhere else.
 
 Inside the simulator the world {g} is ENU and the fuselage {f} is FLU; on
-MAVLink the world is NED and the body FRD (DESIGN.md). Two fixed, proper
+MAVLink the world is NED and the body FRD. Two fixed, proper
 rotations connect them::
 
     T_NED_ENU = [[0, 1, 0], [1, 0, 0], [0, 0, -1]]   # v_ned = T_NED_ENU @ v_enu (swap x, y; negate z)
@@ -20,13 +20,14 @@ quaternions as ``(w, x, y, z)`` tuples, radians):
 - :func:`ned_from_enu`, :func:`enu_from_ned` -- world positions, velocities, forces;
 - :func:`frd_from_flu`, :func:`flu_from_frd` -- body vectors, including angular velocity;
 - :func:`ned_frd_from_enu_flu`, :func:`enu_flu_from_ned_frd` -- rotation matrices;
-- :func:`rpy_from_matrix`, :func:`matrix_from_rpy` -- the RPY convention above;
 - :func:`quaternion_from_matrix`, :func:`matrix_from_quaternion` -- unit quaternions, w >= 0;
-- :func:`yaw_ned_from_enu`, :func:`yaw_enu_from_ned`, :func:`wrap_pi`;
+- :func:`yaw_ned_from_enu`, :func:`yaw_enu_from_ned`;
 - :func:`attitude_fields`, :func:`attitude_quaternion_fields` -- ATTITUDE and
   ATTITUDE_QUATERNION payloads from ``R_enu_flu`` and the FLU body rates.
 
-Telemetry-rate code (tens to hundreds of Hz), so clarity wins over micro-speed.
+RPY angles and matrices, and angle wrapping, are :mod:`uavm_sitl.contracts.rotations`' (the
+same convention on both sides). Telemetry-rate code (tens to hundreds of Hz), so clarity wins
+over micro-speed.
 """
 
 from __future__ import annotations
@@ -37,6 +38,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from uavm_sitl.contracts.rotations import rpy_angles, wrap_pi
 
 Array = NDArray[np.float64]
 Vec3 = tuple[float, float, float]
@@ -87,35 +90,6 @@ def ned_frd_from_enu_flu(r_enu_flu: ArrayLike) -> Array:
 def enu_flu_from_ned_frd(r_ned_frd: ArrayLike) -> Array:
     """``R_enu_flu = T_NED_ENU @ R_ned_frd @ T_FLU_FRD`` (both T are their own inverse)."""
     return T_NED_ENU @ _matrix(r_ned_frd) @ T_FLU_FRD
-
-
-def matrix_from_rpy(roll: float, pitch: float, yaw: float) -> Array:
-    """``Rz(yaw) @ Ry(pitch) @ Rx(roll)``."""
-    ca, sa = math.cos(roll), math.sin(roll)
-    cb, sb = math.cos(pitch), math.sin(pitch)
-    cg, sg = math.cos(yaw), math.sin(yaw)
-    return np.array(
-        (
-            (cg * cb, cg * sb * sa - sg * ca, cg * sb * ca + sg * sa),
-            (sg * cb, sg * sb * sa + cg * ca, sg * sb * ca - cg * sa),
-            (-sb, cb * sa, cb * ca),
-        )
-    )
-
-
-def rpy_from_matrix(rotation: ArrayLike) -> Vec3:
-    """(roll, pitch, yaw) of ``Rz(yaw) Ry(pitch) Rx(roll)``; pitch in [-pi/2, pi/2], others in (-pi, pi]."""
-    m = _matrix(rotation)
-    pitch = math.atan2(-m[2, 0], math.hypot(m[0, 0], m[1, 0]))
-    roll = math.atan2(m[2, 1], m[2, 2])
-    yaw = math.atan2(m[1, 0], m[0, 0])
-    return (roll, pitch, yaw)
-
-
-def wrap_pi(angle: float) -> float:
-    """``angle`` wrapped to (-pi, pi]."""
-    wrapped = math.remainder(angle, 2.0 * math.pi)
-    return math.pi if wrapped == -math.pi else wrapped
 
 
 def yaw_ned_from_enu(yaw_enu: float) -> float:
@@ -196,7 +170,7 @@ class AttitudeQuaternionFields:
 
 def attitude_fields(r_enu_flu: ArrayLike, omega_flu: Sequence[float]) -> AttitudeFields:
     """ATTITUDE payload from the simulator's attitude ``gR_f`` and body angular velocity ``w_f`` (FLU)."""
-    roll, pitch, yaw = rpy_from_matrix(ned_frd_from_enu_flu(r_enu_flu))
+    roll, pitch, yaw = rpy_angles(ned_frd_from_enu_flu(r_enu_flu).tolist())
     p, q, r = frd_from_flu(omega_flu)
     return AttitudeFields(roll, pitch, yaw, p, q, r)
 
