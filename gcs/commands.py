@@ -164,7 +164,7 @@ def _register_params(add: Any, common: argparse.ArgumentParser) -> None:
     p = sub.add_parser("load", parents=[common], help="set the parameters of a YAML file (those settable in flight)",
                        description="Validate the whole file first (nothing is sent if any line is wrong), then set the"
                                    " parameters that differ from the vehicle's. Parameters fixed at the vehicle's start"
-                                   " (SIM_*, ENV_*, GEAR_*, ...) are skipped and reported, not an error: a file saved with"
+                                   " ('start' in uavm-sitl params: SIM_DT, ENV_*, GEAR_*, ...) are skipped and reported, not an error: a file saved with"
                                    " 'params save' holds them too; start the vehicle with 'firmware-sim --params FILE' to"
                                    " apply them.")  # fmt: skip
     p.add_argument("file", metavar="FILE", help="YAML file NAME: value")

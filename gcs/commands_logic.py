@@ -47,7 +47,7 @@ from uavm_sitl.contracts.limits import (
     MAX_HORIZONTAL_M,
     MAX_UP_M,
 )
-from uavm_sitl.contracts.params import PARAMETERS, Param
+from uavm_sitl.contracts.params import PARAMETERS, Param, settable_in_flight
 from uavm_sitl.contracts.protocol.enums import MissionState
 from uavm_sitl.contracts.rotations import matrix_from_rpy, wrap_180
 
@@ -324,7 +324,7 @@ def plan_param_load(wanted: Mapping[str, float | int], vehicle: Mapping[str, flo
         spec = PARAMETERS[name]
         current = vehicle.get(name)
         equal = current is not None and _same(spec, value, current)
-        if not mf.settable_in_flight(name):
+        if not settable_in_flight(name):
             if equal:
                 same.append(name)
             else:

@@ -6,9 +6,9 @@ plugin call of its registry type (``get_param_int`` / ``get_param_float``).
 
 - ``set NAME VALUE``: validated against the registry before anything is sent (unknown
   name with a "did you mean", wrong type, out of bounds: exit 2), refused locally if the
-  parameter is fixed at the vehicle's start (:func:`gcs.mission_file.settable_in_flight`,
-  the vehicle's rule, kept equal to ``firmware_sim.io.mavlink.live_params`` by a unit test),
-  then set, read back and reported (old -> new). A refusal by the vehicle is exit 2 with
+  parameter is fixed at the vehicle's start (the registry's ``Param.live``, which the vehicle
+  reads too: :func:`uavm_sitl.contracts.params.settable_in_flight`), then set, read back and
+  reported (old -> new). A refusal by the vehicle is exit 2 with
   its STATUSTEXT reason.
 - ``save FILE``: every parameter as YAML ``NAME: value`` (floats as the shortest decimal of
   their float32), loadable by ``firmware-sim --params FILE`` and by ``params load``.
@@ -40,9 +40,8 @@ from gcs.commands_logic import (
 from gcs.commands_view import param_lines, param_table
 from gcs.errors import Refused
 from gcs.link import Link
-from gcs.mission_file import settable_in_flight
 from uavm_sitl.contracts.errors import UavmError
-from uavm_sitl.contracts.params import Param, read_param_file
+from uavm_sitl.contracts.params import Param, read_param_file, settable_in_flight
 
 
 async def vehicle_values(link: Link) -> dict[str, float]:

@@ -26,7 +26,7 @@ Interface
 - :func:`dump_mission` ``(plan) -> str``: YAML that :func:`parse_mission` reads back to ``plan``.
 - :class:`ItemFields` (the MISSION_ITEM_INT fields both sides share, from
   :mod:`uavm_sitl.contracts.protocol.mission_items`: ``==`` compares values, its ``same_on_the_wire``
-  the float32 wire encoding), :class:`MavCmd`, :class:`MavFrame`, :func:`settable_in_flight`.
+  the float32 wire encoding), :class:`MavCmd`, :class:`MavFrame`.
 
 Frames (DESIGN.md): the simulator is ENU/FLU inside, MAVLink NED/FRD. UAV positions go
 out in MAV_FRAME_LOCAL_NED (origin home, x north / y east in m * 1e4, z down in m), as
@@ -375,7 +375,7 @@ KINDS: Mapping[str, type[Item]] = {**ITEM_TYPES, "goto": Waypoint}
 _FLYING_KINDS = (Waypoint, EndEffector, Hold, Land, ReturnToLaunch)  # need the vehicle in the air
 ParamValues = tuple[tuple[str, float], ...]
 
-# The vehicle's rule (firmware_sim/io/mavlink/live_params.py; a unit test keeps the two equal).
+
 @dataclass(frozen=True)
 class MissionPlan:
     """A validated mission: items in order (``items[i]`` is mission item seq i) and what the file says around them.

@@ -13,7 +13,7 @@ from firmware_sim.io.mavlink.telemetry import TelemetryScheduler
 from firmware_sim.core.model import UavmModel
 from firmware_sim.core.vehicle import Vehicle
 from uavm_sitl.contracts.errors import ParameterError, ProtocolError
-from uavm_sitl.contracts.params import ParamSet
+from uavm_sitl.contracts.params import PARAMETERS, ParamSet
 
 
 def test_gain_change_reaches_the_controller(uavm: UavmModel) -> None:
@@ -34,6 +34,19 @@ def test_refused_changes_leave_everything(uavm: UavmModel, name: str, value: flo
     with pytest.raises(ParameterError):
         apply_live(params, vehicle, name, value)
     assert params["UAV_DZ"] == 200.0 and params["SIM_DT"] == 0.001 and vehicle.uav_controller.gains is gains
+
+
+def test_a_parameter_changes_in_flight_exactly_when_the_registry_gives_it_a_live_kind(uavm: UavmModel) -> None:
+    params = ParamSet()
+    vehicle = Vehicle(uavm, params)
+    for spec in PARAMETERS.values():
+        if spec.live is None:
+            with pytest.raises(ParameterError, match="fixed at start"):
+                apply_live(params, vehicle, spec.name, spec.default)
+        else:
+            assert apply_live(params, vehicle, spec.name, spec.max) == spec.max and params[spec.name] == spec.max, spec.name
+    assert vehicle.uav_controller.gains.D_z == PARAMETERS["UAV_DZ"].max and vehicle.port_w.damping_max == PARAMETERS["PC_W_DMAX"].max
+    assert vehicle.observe_gravity and vehicle.compliance.gains.K_d[0] == PARAMETERS["EE_KD_T"].max
 
 
 def test_scheduler_rates_in_simulation_time() -> None:

@@ -24,6 +24,13 @@ def test_model_prints_path_mass_com_and_limits() -> None:
     assert out.stdout.count("deg") >= 12
 
 
+def test_params_lists_what_a_change_in_flight_rebuilds() -> None:
+    rows = {r["name"]: r for r in json.loads(_cli("params", "--json").stdout)}
+    assert rows["UAV_DZ"]["live"] == "uav_gains" and rows["SIM_DT"]["live"] is None and rows["PC_Z_EN"]["live"] == "passivity_ports"
+    lines = {line.split()[0]: line for line in _cli("params").stdout.splitlines()}
+    assert " uav_gains " in lines["UAV_DZ"] and " start " in lines["ENV_WALL_X"] and set(lines) == set(rows)
+
+
 def test_scenario_writes_metrics_series_and_figure(tmp_path: Path) -> None:
     out = _cli("scenario", "wall", "--duration", "1.0", "--out", str(tmp_path / "w"), "--no-progress")
     assert out.returncode == 0, out.stderr

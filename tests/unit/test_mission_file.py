@@ -593,13 +593,6 @@ def test_the_fastest_speed_is_the_registry_s_bound_of_uav_vel_max_xy() -> None:
     assert f"is not a speed in m/s in (0, {fastest:g}]" in str(error_of(mission(f"speed: {{m_s: {_beyond(fastest)!r}}}", "rtl: {}", head=head)))
 
 
-def test_parameters_settable_in_flight_are_those_the_vehicle_accepts_in_flight() -> None:
-    from firmware_sim.io.mavlink.live_params import start_only_reason
-
-    for name in PARAMETERS:
-        assert mf.settable_in_flight(name) == (start_only_reason(name) is None), name
-
-
 def test_the_schema_is_valid_draft_2020_12() -> None:
     jsonschema.Draft202012Validator.check_schema(mf.SCHEMA)
     assert mf.SCHEMA["$schema"] == "https://json-schema.org/draft/2020-12/schema"

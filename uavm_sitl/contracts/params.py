@@ -7,6 +7,12 @@ files and (later) the MAVLink parameter protocol all go through
 
 Names are MAVLink-legal: upper case, at most 16 characters.
 
+Whether a parameter may change in flight (PARAM_SET while the vehicle runs) is its
+``live`` field: the :class:`Live` part of the vehicle a change rebuilds, or None for a
+parameter fixed at start (it builds the dynamics, the environment, the clock or an
+initial port energy: ``--set`` / ``--params``). Both the vehicle and the ground client
+read it (:func:`settable_in_flight`).
+
 Paper references are to Kim et al., "Passive Compliance Control of Aerial
 Manipulators" (equation numbers as in the paper's LaTeX source).
 """
@@ -16,7 +22,8 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Iterator, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from enum import StrEnum
 from pathlib import Path
 from typing import Literal
 
@@ -30,9 +37,19 @@ ParamType = Literal["float", "int"]
 _NAME_RE = re.compile(r"^[A-Z][A-Z0-9_]{0,15}$")
 
 
+class Live(StrEnum):
+    """What the vehicle rebuilds when a parameter changes in flight."""
+
+    UAV_GAINS = "uav_gains"  # UavGains: the controller takes them at its next step (w_f^ref, the integral kept)
+    COMPLIANCE_GAINS = "compliance_gains"  # ComplianceGains of eq. (26)
+    PASSIVITY_PORTS = "passivity_ports"  # a setting of the PO/PC port it names (eqs. 24-25)
+    VEHICLE_FLAGS = "vehicle_flags"  # a flag of the vehicle's port energy bookkeeping
+    READ_WHEN_USED = "read_when_used"  # nothing: the autopilot, battery, limits and node read the registry at each use
+
+
 @dataclass(frozen=True)
 class Param:
-    """One parameter: name, type, default, closed bounds [min, max], SI unit and description."""
+    """One parameter: name, type, default, closed bounds [min, max], SI unit, description and what a change in flight rebuilds."""
 
     name: str
     type: ParamType
@@ -41,6 +58,7 @@ class Param:
     max: float
     unit: str
     doc: str
+    live: Live | None = None  # None: fixed at start
 
     def __post_init__(self) -> None:
         if not _NAME_RE.match(self.name):
@@ -90,6 +108,11 @@ def _i(name: str, default: int, lo: int, hi: int, doc: str) -> Param:
     return Param(name, "int", default, lo, hi, "", doc)
 
 
+def _live(kind: Live, *params: Param) -> tuple[Param, ...]:
+    """``params`` as parameters that may change in flight, a change rebuilding ``kind``."""
+    return tuple(replace(p, live=kind) for p in params)
+
+
 _REGISTRY: tuple[Param, ...] = (
     # --- simulation -------------------------------------------------------------
     _f("SIM_DT", 0.001, 1e-4, 0.01, "s", "Control and integration step dT"),
@@ -102,42 +125,60 @@ _REGISTRY: tuple[Param, ...] = (
     _f("SIM_JOINT_DAMP", 2.0, 0.0, 100.0, "N*m*s/rad", "Viscous friction of each arm joint"),
     _f("SIM_GRAVITY", 9.81, 0.0, 20.0, "m/s^2", "Magnitude of gravity, along -z of the world frame {g}"),
     # --- UAV controller, eqs. (15)-(21) --------------------------------------------
-    _f("UAV_DZ", 200.0, 0.0, 1e4, "N*s/m", "D_z: damping on the body-z velocity error, eq. (15)"),
-    _f("UAV_DW_X", 60.0, 0.0, 1e4, "N*m*s/rad", "D_w (x): angular velocity tracking gain, eq. (16)"),
-    _f("UAV_DW_Y", 60.0, 0.0, 1e4, "N*m*s/rad", "D_w (y): angular velocity tracking gain, eq. (16)"),
-    _f("UAV_DW_Z", 60.0, 0.0, 1e4, "N*m*s/rad", "D_w (z): angular velocity tracking gain, eq. (16)"),
-    _f("UAV_D_X", 0.2, 0.0, 100.0, "1/(kg*m^2)", "D (x): reference angular acceleration gain, eq. (17)"),
-    _f("UAV_D_Y", 0.2, 0.0, 100.0, "1/(kg*m^2)", "D (y): reference angular acceleration gain, eq. (17)"),
-    _f("UAV_D_Z", 0.2, 0.0, 100.0, "1/(kg*m^2)", "D (z): reference angular acceleration gain, eq. (17)"),
-    _f("UAV_DPHI_RP", 2.0, 0.0, 100.0, "1/s", "D_phi (roll, pitch): attitude error gain, eq. (18)"),
-    _f("UAV_DPHI_YAW", 2.0, 0.0, 100.0, "1/s", "D_phi (yaw): attitude error gain, eq. (18)"),
-    _f("UAV_DRP_XY", 0.4, 0.0, 100.0, "1/s", "D_r,p (x, y): position error gain, eq. (19)"),
-    _f("UAV_DRP_Z", 0.5, 0.0, 100.0, "1/s", "D_r,p (z): position error gain, eq. (19)"),
-    _f("UAV_DRI_XY", 0.1, 0.0, 100.0, "1/s^2", "D_r,i (x, y): integral position gain, eq. (19)"),
-    _f("UAV_DRI_Z", 0.06, 0.0, 100.0, "1/s^2", "D_r,i (z): integral position gain, eq. (19)"),
-    _f("UAV_VEL_MAX_XY", 2.0, 0.01, 50.0, "m/s", "Bound on each horizontal component of D_r,p (r_f - r_f^des) in eq. (19): the approach speed"),
-    _f("UAV_VEL_MAX_Z", 1.5, 0.01, 50.0, "m/s", "Bound on the vertical component of D_r,p (r_f - r_f^des) in eq. (19): the climb and descent speed"),
-    _f("UAV_INT_MAX", 20.0, 0.0, 1e3, "m*s", "Anti-windup bound on each component of the position-error integral of eq. (19)"),
-    _f("UAV_INT_RADIUS", 1.0, 0.0, 1e3, "m", "The integral of eq. (19) accumulates only while the UAV is this close to its set-point (anti-windup)"),
-    _i("UAV_DQ_SIGN", -1, -1, 1, "Sign of the d/dt(Q D_phi phi) term of eq. (17); -1 is consistent with eq. (18), +1 is the paper's literal text"),
+    *_live(
+        Live.UAV_GAINS,
+        _f("UAV_DZ", 200.0, 0.0, 1e4, "N*s/m", "D_z: damping on the body-z velocity error, eq. (15)"),
+        _f("UAV_DW_X", 60.0, 0.0, 1e4, "N*m*s/rad", "D_w (x): angular velocity tracking gain, eq. (16)"),
+        _f("UAV_DW_Y", 60.0, 0.0, 1e4, "N*m*s/rad", "D_w (y): angular velocity tracking gain, eq. (16)"),
+        _f("UAV_DW_Z", 60.0, 0.0, 1e4, "N*m*s/rad", "D_w (z): angular velocity tracking gain, eq. (16)"),
+        _f("UAV_D_X", 0.2, 0.0, 100.0, "1/(kg*m^2)", "D (x): reference angular acceleration gain, eq. (17)"),
+        _f("UAV_D_Y", 0.2, 0.0, 100.0, "1/(kg*m^2)", "D (y): reference angular acceleration gain, eq. (17)"),
+        _f("UAV_D_Z", 0.2, 0.0, 100.0, "1/(kg*m^2)", "D (z): reference angular acceleration gain, eq. (17)"),
+        _f("UAV_DPHI_RP", 2.0, 0.0, 100.0, "1/s", "D_phi (roll, pitch): attitude error gain, eq. (18)"),
+        _f("UAV_DPHI_YAW", 2.0, 0.0, 100.0, "1/s", "D_phi (yaw): attitude error gain, eq. (18)"),
+        _f("UAV_DRP_XY", 0.4, 0.0, 100.0, "1/s", "D_r,p (x, y): position error gain, eq. (19)"),
+        _f("UAV_DRP_Z", 0.5, 0.0, 100.0, "1/s", "D_r,p (z): position error gain, eq. (19)"),
+        _f("UAV_DRI_XY", 0.1, 0.0, 100.0, "1/s^2", "D_r,i (x, y): integral position gain, eq. (19)"),
+        _f("UAV_DRI_Z", 0.06, 0.0, 100.0, "1/s^2", "D_r,i (z): integral position gain, eq. (19)"),
+        _f("UAV_VEL_MAX_XY", 2.0, 0.01, 50.0, "m/s", "Bound on each horizontal component of D_r,p (r_f - r_f^des) in eq. (19): the approach speed"),
+        _f("UAV_VEL_MAX_Z", 1.5, 0.01, 50.0, "m/s", "Bound on the vertical component of D_r,p (r_f - r_f^des) in eq. (19): the climb and descent speed"),
+        _f("UAV_INT_MAX", 20.0, 0.0, 1e3, "m*s", "Anti-windup bound on each component of the position-error integral of eq. (19)"),
+        _f("UAV_INT_RADIUS", 1.0, 0.0, 1e3, "m", "The integral of eq. (19) accumulates only while the UAV is this close to its set-point (anti-windup)"),
+        _i("UAV_DQ_SIGN", -1, -1, 1, "Sign of the d/dt(Q D_phi phi) term of eq. (17); -1 is consistent with eq. (18), +1 is the paper's literal text"),
+    ),
     # --- passivity observer / controller, eqs. (22)-(25) ----------------------------
-    _i("PO_OBS_GRAV", 0, 0, 1, "Observed ports: 0 leaves the gravity compensation g_t,z / g_r out of eqs. (22)-(23), 1 counts it (literal reading)"),
+    *_live(
+        Live.VEHICLE_FLAGS,
+        _i("PO_OBS_GRAV", 0, 0, 1, "Observed ports: 0 leaves the gravity compensation g_t,z / g_r out of eqs. (22)-(23), 1 counts it (literal reading)"),
+    ),
     _f("PO_EZ0", 50.0, 0.0, 1e6, "J", "E_z(0): energy initially stored in the z port, eq. (24)"),
     _f("PO_EW0", 5.0, 0.0, 1e6, "J", "E_w(0): energy initially stored in the omega port, eq. (25)"),
-    _i("PO_SP_CREDIT", 1, 0, 1, "Raise the z-port budget by the energy a UAV position set-point change stores in the virtual spring D_z D_r,p of eqs. (15), (19)"),
+    *_live(
+        Live.VEHICLE_FLAGS,
+        _i("PO_SP_CREDIT", 1, 0, 1, "Raise the z-port budget by the energy a UAV position set-point change stores in the virtual spring D_z D_r,p of eqs. (15), (19)"),
+    ),
     _f("PO_DT", 0.0, 0.0, 0.01, "s", "dT of eqs. (24)-(25); 0 uses SIM_DT"),
-    _i("PC_Z_EN", 1, 0, 1, "Enable the passivity controller D_z^pc, eq. (24)"),
-    _i("PC_W_EN", 1, 0, 1, "Enable the passivity controller D_w^pc, eq. (25)"),
-    _f("PC_Z_DMAX", 2e4, 0.0, 1e5, "N*s/m", "Upper bound of D_z^pc (keeps the one-step dissipation numerically stable)"),
-    _f("PC_W_DMAX", 100.0, 0.0, 1e4, "N*m*s/rad", "Upper bound of D_w^pc (keeps the one-step dissipation numerically stable)"),
+    *_live(
+        Live.PASSIVITY_PORTS,
+        _i("PC_Z_EN", 1, 0, 1, "Enable the passivity controller D_z^pc, eq. (24)"),
+        _i("PC_W_EN", 1, 0, 1, "Enable the passivity controller D_w^pc, eq. (25)"),
+        _f("PC_Z_DMAX", 2e4, 0.0, 1e5, "N*s/m", "Upper bound of D_z^pc (keeps the one-step dissipation numerically stable)"),
+        _f("PC_W_DMAX", 100.0, 0.0, 1e4, "N*m*s/rad", "Upper bound of D_w^pc (keeps the one-step dissipation numerically stable)"),
+    ),
     # --- end-effector compliance controller, eq. (26) --------------------------------
-    _f("EE_KP_T", 100.0, 0.0, 1e4, "N/m", "K_p, translation, eq. (26)"),
-    _f("EE_KP_R", 100.0, 0.0, 1e4, "N*m/rad", "K_p, rotation, eq. (26)"),
-    _f("EE_KD_T", 10.0, 0.0, 1e3, "N*s/m", "K_d, translation, eq. (26)"),
-    _f("EE_KD_R", 10.0, 0.0, 1e3, "N*m*s/rad", "K_d, rotation, eq. (26)"),
-    _i("EE_GRAV_COMP", 1, 0, 1, "Add the manipulator gravity compensation g_m to tau_m, eq. (26)"),
-    _f("EE_SP_MARGIN_T", 0.15, 0.0, 1.0, "m", "An end-effector set-point may lie this far beyond the arm's reach within its joint limits (the rest of the virtual spring of eq. (26) need not be reachable: Task 2's is 0.07 m beyond)"),
-    _f("EE_SP_MARGIN_R", 0.2, 0.0, 1.0, "rad", "An end-effector set-point's orientation may be this far beyond the arm's reach within its joint limits"),
+    *_live(
+        Live.COMPLIANCE_GAINS,
+        _f("EE_KP_T", 100.0, 0.0, 1e4, "N/m", "K_p, translation, eq. (26)"),
+        _f("EE_KP_R", 100.0, 0.0, 1e4, "N*m/rad", "K_p, rotation, eq. (26)"),
+        _f("EE_KD_T", 10.0, 0.0, 1e3, "N*s/m", "K_d, translation, eq. (26)"),
+        _f("EE_KD_R", 10.0, 0.0, 1e3, "N*m*s/rad", "K_d, rotation, eq. (26)"),
+        _i("EE_GRAV_COMP", 1, 0, 1, "Add the manipulator gravity compensation g_m to tau_m, eq. (26)"),
+    ),
+    *_live(
+        Live.READ_WHEN_USED,
+        _f("EE_SP_MARGIN_T", 0.15, 0.0, 1.0, "m", "An end-effector set-point may lie this far beyond the arm's reach within its joint limits (the rest of the virtual spring of eq. (26) need not be reachable: Task 2's is 0.07 m beyond)"),
+        _f("EE_SP_MARGIN_R", 0.2, 0.0, 1.0, "rad", "An end-effector set-point's orientation may be this far beyond the arm's reach within its joint limits"),
+    ),
     # --- environments ----------------------------------------------------------------
     _f("ENV_WALL_X", 0.4, -100.0, 100.0, "m", "Position of the wall plane along global x (Task 1)"),
     _f("ENV_WALL_K", 1000.0, 0.0, 1e6, "N/m", "Wall stiffness (unilateral spring, Task 1)"),
@@ -160,43 +201,46 @@ _REGISTRY: tuple[Param, ...] = (
     _f("LNDMC_TRIG_TIME", 1.0, 0.1, 10.0, "s", "Land detector: time through ground contact, maybe landed and landed (a third each)"),
     _f("LNDMC_THR_RATIO", 0.9, 0.05, 1.0, "", "Land detector: maybe landed needs the thrust below this fraction of the hover thrust m g"),
     # --- autopilot: flight modes and failsafes (PX4's names and meanings) ------------
-    _f("MIS_TAKEOFF_ALT", 2.5, 0.5, 100.0, "m", "Takeoff altitude above home when the takeoff command gives none"),
-    _f("MPC_TKO_SPEED", 1.0, 0.1, 5.0, "m/s", "Climb speed of takeoff"),
-    _f("MPC_LAND_SPEED", 0.5, 0.1, 3.0, "m/s", "Descent speed of land and of the last stage of return"),
-    _f("RTL_RETURN_ALT", 5.0, 0.0, 100.0, "m", "Return: climb to at least this altitude above home before flying home"),
-    _f("COM_DISARM_LAND", 2.0, -1.0, 20.0, "s", "Disarm this long after landing is detected; -1 never"),
-    _f("COM_OF_LOSS_T", 1.0, 0.0, 60.0, "s", "Offboard set-point loss timeout (simulation time)"),
-    _i("COM_OBL_ACT", 1, 0, 2, "Action on offboard loss: 0 land, 1 hold, 2 return"),
-    _i("NAV_DLL_ACT", 0, 0, 3, "Action on GCS link loss: 0 disabled, 1 hold, 2 return, 3 land"),
-    _f("COM_DL_LOSS_T", 10.0, 1.0, 300.0, "s", "GCS link loss timeout: time without a GCS heartbeat (simulation time)"),
-    _i("MAV_GCS_SYSID", 0, 0, 255, "Only this MAVLink system may command the vehicle (commands, parameters, missions, set-points); 0 accepts any (ArduPilot's MAV_GCS_SYSID)"),
+    *_live(
+        Live.READ_WHEN_USED,
+        _f("MIS_TAKEOFF_ALT", 2.5, 0.5, 100.0, "m", "Takeoff altitude above home when the takeoff command gives none"),
+        _f("MPC_TKO_SPEED", 1.0, 0.1, 5.0, "m/s", "Climb speed of takeoff"),
+        _f("MPC_LAND_SPEED", 0.5, 0.1, 3.0, "m/s", "Descent speed of land and of the last stage of return"),
+        _f("RTL_RETURN_ALT", 5.0, 0.0, 100.0, "m", "Return: climb to at least this altitude above home before flying home"),
+        _f("COM_DISARM_LAND", 2.0, -1.0, 20.0, "s", "Disarm this long after landing is detected; -1 never"),
+        _f("COM_OF_LOSS_T", 1.0, 0.0, 60.0, "s", "Offboard set-point loss timeout (simulation time)"),
+        _i("COM_OBL_ACT", 1, 0, 2, "Action on offboard loss: 0 land, 1 hold, 2 return"),
+        _i("NAV_DLL_ACT", 0, 0, 3, "Action on GCS link loss: 0 disabled, 1 hold, 2 return, 3 land"),
+        _f("COM_DL_LOSS_T", 10.0, 1.0, 300.0, "s", "GCS link loss timeout: time without a GCS heartbeat (simulation time)"),
+        _i("MAV_GCS_SYSID", 0, 0, 255, "Only this MAVLink system may command the vehicle (commands, parameters, missions, set-points); 0 accepts any (ArduPilot's MAV_GCS_SYSID)"),
+    ),
     # --- battery (a simple model, PX4's names where they exist) ------------------------
-    _i("BAT1_N_CELLS", 12, 1, 24, "Battery cells in series (open-circuit 3.5-4.2 V each, linear in charge)"),
-    _f("BAT1_CAPACITY", 44000.0, 100.0, 1e6, "mAh", "Battery capacity"),
-    _f("SIM_BAT_HOVER_W", 6000.0, 0.0, 1e5, "W", "Electrical power drawn at hover thrust m g; it scales with thrust^1.5 (momentum theory)"),
-    _f("SIM_BAT_IDLE_W", 50.0, 0.0, 1e4, "W", "Electrical power drawn with the motors off (avionics, arm)"),
-    _f("SIM_BAT_MIN_PCT", 50.0, 0.0, 100.0, "%", "The simulated battery never drains below this (as PX4's SITL battery); 0 lets it run empty"),
-    _f("BAT_LOW_THR", 0.15, 0.0, 0.5, "", "Remaining charge (fraction) that raises the low-battery warning"),
-    _f("BAT_CRIT_THR", 0.07, 0.0, 0.5, "", "Remaining charge (fraction) that triggers COM_LOW_BAT_ACT"),
-    _i("COM_LOW_BAT_ACT", 0, 0, 2, "Action at critical battery: 0 warning only, 1 return, 2 land"),
+    *_live(
+        Live.READ_WHEN_USED,
+        _i("BAT1_N_CELLS", 12, 1, 24, "Battery cells in series (open-circuit 3.5-4.2 V each, linear in charge)"),
+        _f("BAT1_CAPACITY", 44000.0, 100.0, 1e6, "mAh", "Battery capacity"),
+        _f("SIM_BAT_HOVER_W", 6000.0, 0.0, 1e5, "W", "Electrical power drawn at hover thrust m g; it scales with thrust^1.5 (momentum theory)"),
+        _f("SIM_BAT_IDLE_W", 50.0, 0.0, 1e4, "W", "Electrical power drawn with the motors off (avionics, arm)"),
+        _f("SIM_BAT_MIN_PCT", 50.0, 0.0, 100.0, "%", "The simulated battery never drains below this (as PX4's SITL battery); 0 lets it run empty"),
+        _f("BAT_LOW_THR", 0.15, 0.0, 0.5, "", "Remaining charge (fraction) that raises the low-battery warning"),
+        _f("BAT_CRIT_THR", 0.07, 0.0, 0.5, "", "Remaining charge (fraction) that triggers COM_LOW_BAT_ACT"),
+        _i("COM_LOW_BAT_ACT", 0, 0, 2, "Action at critical battery: 0 warning only, 1 return, 2 land"),
+    ),
     # --- missions --------------------------------------------------------------------
-    _f("NAV_ACC_RAD", 0.3, 0.1, 100.0, "m", "Default acceptance radius of mission waypoints (3-D distance; PX4 checks horizontal and NAV_MC_ALT_RAD apart)"),
-    _f("MIS_XFER_RETRY", 0.5, 0.01, 10.0, "s", "Mission upload: request a missing item again after this long (simulation time; PX4 0.5 s)"),
-    _f("MIS_XFER_TMO", 5.0, 0.1, 120.0, "s", "Mission transfer: abort after this long without a message from the client (simulation time; PX4 5 s)"),
+    *_live(
+        Live.READ_WHEN_USED,
+        _f("NAV_ACC_RAD", 0.3, 0.1, 100.0, "m", "Default acceptance radius of mission waypoints (3-D distance; PX4 checks horizontal and NAV_MC_ALT_RAD apart)"),
+        _f("MIS_XFER_RETRY", 0.5, 0.01, 10.0, "s", "Mission upload: request a missing item again after this long (simulation time; PX4 0.5 s)"),
+        _f("MIS_XFER_TMO", 5.0, 0.1, 120.0, "s", "Mission transfer: abort after this long without a message from the client (simulation time; PX4 5 s)"),
+    ),
 )
 
 PARAMETERS: Mapping[str, Param] = {p.name: p for p in _REGISTRY}
 
-#: What the vehicle applies in flight (PARAM_SET): controller gains, PC settings, the autopilot's and the
-#: battery's settings. Everything else (SIM_*, ENV_*, GEAR_*, GND_*, LNDMC_*, PO_EZ0/EW0/DT) builds the
-#: dynamics, the environment or the initial port energies and is fixed at start (--set, --params).
-IN_FLIGHT_PREFIXES = ("UAV_", "EE_", "MIS_", "MPC_", "RTL_", "COM_", "NAV_", "BAT", "SIM_BAT_", "MAV_")
-IN_FLIGHT_NAMES = frozenset({"PC_Z_EN", "PC_W_EN", "PC_Z_DMAX", "PC_W_DMAX", "PO_OBS_GRAV", "PO_SP_CREDIT"})
-
-
 def settable_in_flight(name: str) -> bool:
-    """Whether the vehicle accepts a PARAM_SET of ``name`` in flight."""
-    return name.startswith(IN_FLIGHT_PREFIXES) or name in IN_FLIGHT_NAMES
+    """Whether the vehicle accepts a PARAM_SET of ``name`` in flight (a registered parameter with a ``live`` kind)."""
+    spec = PARAMETERS.get(name)
+    return spec is not None and spec.live is not None
 
 
 class ParamSet(Mapping[str, float]):

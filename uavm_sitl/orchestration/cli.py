@@ -1,7 +1,7 @@
 """``uavm-sitl``: the orchestration command line.
 
     uavm-sitl model                         the shipped URDF: path, mass, CoM, joint limits
-    uavm-sitl params [--json]               the parameter registry with units and bounds
+    uavm-sitl params [--json]               the parameter registry: units, bounds, what a change in flight rebuilds
     uavm-sitl scenario NAME [--out DIR] [--duration S] [--set KEY=VALUE ...]
     uavm-sitl bench [--json] [--steps N] [--vehicle [--vehicle-seconds S] [--vehicle-runs N]]
     uavm-sitl demo [--speed X|max]
@@ -37,7 +37,7 @@ def _build_parser() -> argparse.ArgumentParser:
 
     sub.add_parser("model", help="print the shipped URDF's path, total mass, CoM and joint limits")
 
-    p_params = sub.add_parser("params", help="list every parameter with default, bounds and unit")
+    p_params = sub.add_parser("params", help="list every parameter with default, bounds, unit and what a change in flight rebuilds (start: fixed at start)")
     p_params.add_argument("--json", action="store_true", help="machine-readable output")
 
     p_scen = sub.add_parser("scenario", help="run one of the paper's scenarios headless")
@@ -119,8 +119,8 @@ def _cmd_params(args: argparse.Namespace) -> int:
         rows = [vars(p) for p in PARAMETERS.values()]
         print(json.dumps(rows, indent=2))
         return 0
-    for p in PARAMETERS.values():
-        print(f"{p.name:<16} {p.default:>10g}  [{p.min:g}, {p.max:g}] {p.unit:<12} {p.doc}")
+    for p in PARAMETERS.values():  # in flight: what a change rebuilds, or "start" (fixed at start)
+        print(f"{p.name:<16} {p.default:>10g}  [{p.min:g}, {p.max:g}] {p.unit:<12} {p.live or 'start':<16} {p.doc}")
     return 0
 
 

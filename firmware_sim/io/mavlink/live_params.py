@@ -1,21 +1,18 @@
 """How a parameter change reaches the running vehicle.
 
-The registry (:class:`~uavm_sitl.contracts.params.ParamSet`) holds the values; this module
-decides whether a parameter may change while the vehicle flies and, if so,
-rebuilds the object that reads it:
+The registry (:mod:`uavm_sitl.contracts.params`) says whether a parameter may change
+while the vehicle flies and what the change rebuilds (``Param.live``); this module
+validates the value, stores it and rebuilds that:
 
-- ``UAV_*``: :class:`UavGains` rebuilt (the controller picks the new object up at
+- ``Live.UAV_GAINS``: :class:`UavGains` rebuilt (the controller picks the new object up at
   its next step; its w_f^ref and integral state are kept);
-- ``EE_*``: :class:`ComplianceGains` rebuilt;
-- ``PC_Z_EN``, ``PC_W_EN``, ``PC_Z_DMAX``, ``PC_W_DMAX``: the PO/PC ports updated;
-- ``PO_OBS_GRAV``, ``PO_SP_CREDIT``: the vehicle's flags updated;
-- the autopilot's and the battery's (``MIS_*``, ``MPC_*``, ``RTL_*``, ``COM_*``,
-  ``NAV_*``, ``BAT*``, ``SIM_BAT_*``): read from the registry whenever used, so the
-  stored value is all it takes.
+- ``Live.COMPLIANCE_GAINS``: :class:`ComplianceGains` rebuilt;
+- ``Live.PASSIVITY_PORTS``: the setting of the PO/PC port the parameter names (:data:`_PORT_FIELDS`);
+- ``Live.VEHICLE_FLAGS``: the vehicle's flag the parameter names (:data:`_VEHICLE_FLAGS`);
+- ``Live.READ_WHEN_USED``: nothing: the autopilot, the battery, the set-point limits and the
+  node read the registry whenever they use it, so the stored value is all it takes.
 
-Everything else is fixed at start (``--set``) and refused in flight with a reason:
-``SIM_*`` builds the dynamics and the clock, ``PO_EZ0``/``PO_EW0`` are *initial*
-port energies, ``PO_DT`` the observer's dT, ``ENV_*`` the environment.
+A parameter without a ``live`` kind is fixed at start (``--set``) and refused in flight with a reason.
 """
 
 from __future__ import annotations
@@ -26,7 +23,7 @@ from firmware_sim.core.control.compliance import ComplianceGains
 from firmware_sim.core.control.uav import UavGains
 from firmware_sim.core.vehicle import Vehicle
 from uavm_sitl.contracts.errors import ParameterError
-from uavm_sitl.contracts.params import IN_FLIGHT_PREFIXES, ParamSet, settable_in_flight
+from uavm_sitl.contracts.params import PARAMETERS, Live, ParamSet, settable_in_flight
 
 _PORT_FIELDS: dict[str, tuple[str, str, Callable[[float], object]]] = {
     "PC_Z_EN": ("port_z", "enabled", bool),
@@ -35,8 +32,6 @@ _PORT_FIELDS: dict[str, tuple[str, str, Callable[[float], object]]] = {
     "PC_W_DMAX": ("port_w", "damping_max", float),
 }
 _VEHICLE_FLAGS = {"PO_OBS_GRAV": "observe_gravity", "PO_SP_CREDIT": "credit_setpoints"}
-#: Parameters read from the registry at every use (commander, missions, battery, the node's MAV_GCS_SYSID).
-_READ_WHEN_USED = tuple(p for p in IN_FLIGHT_PREFIXES if p not in ("UAV_", "EE_"))
 
 
 def start_only_reason(name: str) -> str | None:
@@ -64,14 +59,13 @@ def apply_live(params: ParamSet, vehicle: Vehicle, name: str, value: object) -> 
 
 
 def _rebuild(params: ParamSet, vehicle: Vehicle, name: str) -> None:
-    if name.startswith("UAV_"):
+    live = PARAMETERS[name].live
+    if live is Live.UAV_GAINS:
         vehicle.uav_controller.gains = UavGains.from_params(params)
-    elif name.startswith("EE_"):
+    elif live is Live.COMPLIANCE_GAINS:
         vehicle.compliance.gains = ComplianceGains.from_params(params)
-    elif name.startswith(_READ_WHEN_USED):
-        pass
-    elif name in _PORT_FIELDS:
+    elif live is Live.PASSIVITY_PORTS:
         port, attribute, convert = _PORT_FIELDS[name]
         setattr(getattr(vehicle, port), attribute, convert(params[name]))
-    else:
+    elif live is Live.VEHICLE_FLAGS:
         setattr(vehicle, _VEHICLE_FLAGS[name], bool(params[name]))
