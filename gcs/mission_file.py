@@ -26,7 +26,7 @@ Interface
 - :func:`dump_mission` ``(plan) -> str``: YAML that :func:`parse_mission` reads back to ``plan``.
 - :class:`ItemFields` (the MISSION_ITEM_INT fields both sides share, from
   :mod:`uavm_sitl.contracts.protocol.mission_items`: ``==`` compares values, its ``same_on_the_wire``
-  the float32 wire encoding), :class:`MavCmd`, :class:`MavFrame`, :func:`settable_in_flight`.
+  the float32 wire encoding), :class:`MavCmd`, :class:`MavFrame`.
 
 Frames (DESIGN.md): the simulator is ENU/FLU inside, MAVLink NED/FRD. UAV positions go
 out in MAV_FRAME_LOCAL_NED (origin home, x north / y east in m * 1e4, z down in m), as
@@ -42,6 +42,7 @@ from __future__ import annotations
 import difflib
 import json
 import math
+import re
 import struct
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -52,7 +53,9 @@ from typing import Any, ClassVar, Literal, Protocol
 import jsonschema
 import yaml
 
+from uavm_sitl.contracts import limits
 from uavm_sitl.contracts.errors import ParameterError, UavmError
+from uavm_sitl.contracts.limits import EE_MAX_PITCH, EE_MAX_ROLL_YAW, MAX_HORIZONTAL_M, MAX_UP_M
 from uavm_sitl.contracts.params import PARAMETERS, settable_in_flight
 from uavm_sitl.contracts.protocol.mission_items import (
     AMSL_FRAMES,
@@ -67,6 +70,7 @@ from uavm_sitl.contracts.protocol.mission_items import (
     here_xy,
     is_here,
 )
+from uavm_sitl.contracts.rotations import wrap_180
 
 FORMAT_VERSION = 1
 Frame = Literal["enu", "ned"]
@@ -75,9 +79,6 @@ SpeedValue = float | Literal["default", "keep"]
 PathPart = str | int
 DocPath = tuple[PathPart, ...]
 
-#: The vehicle's set-point box (firmware_sim/core/flight/setpoint.py): horizontal distance from home, altitude band.
-MAX_HORIZONTAL_M = 1000.0
-MAX_UP_M = 500.0
 _MAX_FILE_BYTES = 1 << 20
 _MAX_NODES = 200_000  # YAML nodes after alias expansion (a "billion laughs" file stops here)
 _MAX_DEPTH = 32
@@ -112,9 +113,45 @@ def format_path(path: Iterable[PathPart]) -> str:
 
 
 # --- the schema ------------------------------------------------------------------------------
+#: The shared limits the schema file names rather than writes down ("x-contract", "${NAME}" in a description).
+_CONTRACT_VALUES: Mapping[str, float] = {
+    "MAX_HORIZONTAL_M": limits.MAX_HORIZONTAL_M,
+    "MAX_UP_M": limits.MAX_UP_M,
+    "EE_MAX_OFFSET_M": limits.EE_MAX_OFFSET_M,
+    "EE_MAX_PITCH_DEG": limits.EE_MAX_PITCH_DEG,
+    "EE_MAX_ROLL_YAW_DEG": limits.EE_MAX_ROLL_YAW_DEG,
+    "MAX_ITEMS": MAX_ITEMS,
+    "UAV_VEL_MAX_XY.max": PARAMETERS["UAV_VEL_MAX_XY"].max,
+}
+_PLACEHOLDER = re.compile(r"\$\{([A-Za-z0-9_.]+)\}")
+
+
+def _contract_value(name: str) -> float:
+    """The value of ``name`` (``-NAME``: its negative) in :data:`_CONTRACT_VALUES`."""
+    value = _CONTRACT_VALUES[name.removeprefix("-")]
+    return -value if name.startswith("-") else value
+
+
+def _fill_contract(node: object) -> None:
+    """Set every keyword an ``x-contract`` names, and every ``${NAME}`` of a description, from the contract."""
+    if isinstance(node, dict):
+        for keyword, name in node.get("x-contract", {}).items():
+            node[keyword] = _contract_value(name)
+        if isinstance(node.get("description"), str):
+            node["description"] = _PLACEHOLDER.sub(lambda m: f"{_contract_value(m[1]):g}", node["description"])
+        children: Iterable[object] = node.values()
+    elif isinstance(node, list):
+        children = node
+    else:
+        return
+    for child in children:
+        _fill_contract(child)
+
+
 def _load_schema() -> dict[str, Any]:
     text = resources.files("gcs").joinpath("schemas", "mission.schema.json").read_text(encoding="utf-8")
     schema: dict[str, Any] = json.loads(text)
+    _fill_contract(schema)
     return schema
 
 
@@ -185,12 +222,6 @@ def _number(kind: str, name: str, value: object, *, optional: bool = False) -> f
     return number + 0.0  # no negative zero
 
 
-def _wrap180(deg: float) -> float:
-    """``deg`` wrapped to (-180, 180] (exact: math.remainder rounds nothing)."""
-    wrapped = math.remainder(deg, 360.0)
-    return 180.0 if wrapped == -180.0 else wrapped + 0.0
-
-
 def _set(obj: object, name: str, value: object) -> None:
     object.__setattr__(obj, name, value)  # normalising a frozen dataclass in __post_init__
 
@@ -236,7 +267,7 @@ class Waypoint:
     def __post_init__(self) -> None:
         _normalise(self, ("x", "y", "z", "hold_s"), ("yaw_deg", "radius_m"))
         if self.yaw_deg is not None:
-            _set(self, "yaw_deg", _wrap180(self.yaw_deg))
+            _set(self, "yaw_deg", wrap_180(self.yaw_deg))
 
 
 @dataclass(frozen=True)
@@ -282,7 +313,7 @@ class Hold:
         _normalise(self, ("s",), ("x", "y", "z", "yaw_deg"))
         _pair(self.x, self.y)
         if self.yaw_deg is not None:
-            _set(self, "yaw_deg", _wrap180(self.yaw_deg))
+            _set(self, "yaw_deg", wrap_180(self.yaw_deg))
 
 
 @dataclass(frozen=True)
@@ -344,7 +375,7 @@ KINDS: Mapping[str, type[Item]] = {**ITEM_TYPES, "goto": Waypoint}
 _FLYING_KINDS = (Waypoint, EndEffector, Hold, Land, ReturnToLaunch)  # need the vehicle in the air
 ParamValues = tuple[tuple[str, float], ...]
 
-# The vehicle's rule (firmware_sim/io/mavlink/live_params.py; a unit test keeps the two equal).
+
 @dataclass(frozen=True)
 class MissionPlan:
     """A validated mission: items in order (``items[i]`` is mission item seq i) and what the file says around them.
@@ -389,7 +420,7 @@ class MissionPlan:
 
     def yaw_ned_deg(self, yaw_deg: float) -> float:
         """MAVLink (NED) yaw in deg, wrapped to (-180, 180], of a UAV yaw written in this plan's frame."""
-        return _wrap180(90.0 - yaw_deg) if self.frame == "enu" else _wrap180(yaw_deg)
+        return wrap_180(90.0 - yaw_deg) if self.frame == "enu" else wrap_180(yaw_deg)
 
     def resolved_z(self) -> list[float | None]:
         """For each item, the z (plan's frame) of a :class:`Hold` as flown (its own or the implied one); None for others."""
@@ -527,8 +558,6 @@ class HomeLike(Protocol):
 
 
 _NAN = math.nan
-_EE_ROLL_YAW_BOUND = math.radians(180.0)  # == math.pi, the vehicle's bound
-_EE_PITCH_BOUND = math.radians(80.0)  # the vehicle's MAX_EE_PITCH
 
 
 @dataclass(frozen=True)
@@ -618,8 +647,8 @@ def _encode(plan: MissionPlan, item: Item, seq: int, positions: _Positions, hold
     roll, pitch, yaw = (math.radians(a) for a in (item.roll_deg, item.pitch_deg, item.yaw_deg))
     return ItemFields(
         frame=MavFrame.MISSION, command=MavCmd.UAVM_EE_SETPOINT, param1=_f32(item.hold_s),
-        param2=_f32_within(roll, _EE_ROLL_YAW_BOUND), param3=_f32_within(pitch, _EE_PITCH_BOUND),
-        param4=_f32_within(yaw, _EE_ROLL_YAW_BOUND), x=round(item.x * LOCAL_XY_SCALE), y=round(item.y * LOCAL_XY_SCALE),
+        param2=_f32_within(roll, EE_MAX_ROLL_YAW), param3=_f32_within(pitch, EE_MAX_PITCH),
+        param4=_f32_within(yaw, EE_MAX_ROLL_YAW), x=round(item.x * LOCAL_XY_SCALE), y=round(item.y * LOCAL_XY_SCALE),
         z=_f32(item.z), **base,
     )  # fmt: skip
 
@@ -716,8 +745,8 @@ class _Decoder:
             return Speed(special if special is not None else _nice_f32(f.param2), autocontinue)
         return EndEffector(
             f.x / LOCAL_XY_SCALE, f.y / LOCAL_XY_SCALE, _nice_f32(f.z),
-            self._ee_angle(f.param2, _EE_ROLL_YAW_BOUND), self._ee_angle(f.param3, _EE_PITCH_BOUND),
-            self._ee_angle(f.param4, _EE_ROLL_YAW_BOUND), self._time(f.param1), autocontinue,
+            self._ee_angle(f.param2, EE_MAX_ROLL_YAW), self._ee_angle(f.param3, EE_MAX_PITCH),
+            self._ee_angle(f.param4, EE_MAX_ROLL_YAW), self._time(f.param1), autocontinue,
         )  # fmt: skip
 
     # --- fields ---
@@ -737,8 +766,8 @@ class _Decoder:
         if not math.isfinite(p4):
             return p4  # refused with the field's name
         if self.frame == "ned":
-            return _wrap180(_nice_f32(p4))
-        return _nicest(_wrap180(90.0 - p4), lambda c: _f32(_wrap180(90.0 - c)), p4)
+            return wrap_180(_nice_f32(p4))
+        return _nicest(wrap_180(90.0 - p4), lambda c: _f32(wrap_180(90.0 - c)), p4)
 
     def _up(self, mav_frame: MavFrame, z: float) -> float:
         """Altitude above home (m) of a z field."""

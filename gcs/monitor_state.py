@@ -20,7 +20,7 @@ Interface:
 - :class:`Snapshot` (and the view dataclasses it nests) and :func:`snapshot_dict`
   (JSON-ready: tuples become lists, NaN/inf become null).
 - :data:`EXPECTED_MAVLINK_HZ` -- the vehicle's default stream rates
-  (``firmware_sim/io/mavlink/messages.py`` DEFAULT_INTERVALS_US; a unit test keeps them equal).
+  (:data:`uavm_sitl.contracts.stream_rates.DEFAULT_RATES_HZ`).
 
 Clocks and windows:
 
@@ -64,15 +64,22 @@ import struct
 from collections import deque
 from collections.abc import Iterable
 from dataclasses import dataclass
+from enum import IntEnum
 from typing import Any, Final, NamedTuple
 
 from gcs.json_values import finite_json
 from uavm_sitl.contracts.errors import ProtocolError, UnknownModeError
-from uavm_sitl.contracts.protocol.frames import enu_from_ned, wrap_pi
-from uavm_sitl.contracts.protocol.px4_modes import (
-    MAV_MODE_FLAG_SAFETY_ARMED,
-    mode_from_custom_mode,
+from uavm_sitl.contracts.protocol.frames import enu_from_ned, yaw_enu_from_ned
+from uavm_sitl.contracts.protocol.enums import (
+    MavAutopilot,
+    MavBatteryChargeState,
+    MavLandedState,
+    MavModeFlag,
+    MavSeverity,
+    MavState,
+    MavType,
 )
+from uavm_sitl.contracts.protocol.px4_modes import mode_from_custom_mode
 from uavm_sitl.contracts.protocol.zenoh_schema import (
     HEADER,
     PASSIVITY_RECORD,
@@ -82,6 +89,7 @@ from uavm_sitl.contracts.protocol.zenoh_schema import (
     Kind,
     decode_header,
 )
+from uavm_sitl.contracts.stream_rates import DEFAULT_RATES_HZ
 
 SCHEMA: Final = "uavm-gcs.monitor/1"
 MAVLINK_RATE_WINDOW_S: Final = 2.0  # s of simulation time: two periods of the 1 Hz streams
@@ -97,37 +105,13 @@ DEFAULT_LOG_LINES: Final = 200
 EARLY_MESSAGES: Final = 64  # messages kept from before the vehicle's first HEARTBEAT, replayed when it comes
 
 #: Default stream rates of the vehicle (Hz of simulation time), message name -> rate.
-EXPECTED_MAVLINK_HZ: Final[dict[str, float]] = {
-    "HEARTBEAT": 1.0,
-    "ATTITUDE": 50.0,
-    "ATTITUDE_QUATERNION": 50.0,
-    "LOCAL_POSITION_NED": 30.0,
-    "GLOBAL_POSITION_INT": 10.0,
-    "SYS_STATUS": 1.0,
-    "EXTENDED_SYS_STATE": 5.0,
-    "HOME_POSITION": 0.5,
-    "SYSTEM_TIME": 1.0,
-    "GPS_RAW_INT": 5.0,
-    "ALTITUDE": 10.0,
-    "BATTERY_STATUS": 1.0,
-    "MISSION_CURRENT": 1.0,
-    "POSITION_TARGET_LOCAL_NED": 50.0,
-    "UAVM_EE_STATE": 50.0,
-    "UAVM_ARM_JOINT_STATE": 10.0,
-}
+EXPECTED_MAVLINK_HZ: Final[dict[str, float]] = dict(DEFAULT_RATES_HZ)
 ZENOH_KEYS: Final[dict[Kind, str]] = {
     Kind.WRENCH: "arm/wrench",
     Kind.COMMAND_WRENCH: "arm/command_wrench",
     Kind.PASSIVITY: "passivity",
 }
 
-_MAV_TYPE_GCS = 6
-_MAV_AUTOPILOT_INVALID = 8
-_SEVERITY = ("EMERGENCY", "ALERT", "CRITICAL", "ERROR", "WARNING", "NOTICE", "INFO", "DEBUG")
-_SEVERITY_NOTICE, _SEVERITY_WARNING = 5, 4
-_MAV_STATE = ("UNINIT", "BOOT", "CALIBRATING", "STANDBY", "ACTIVE", "CRITICAL", "EMERGENCY", "POWEROFF", "FLIGHT_TERMINATION")
-_LANDED_STATE = ("UNDEFINED", "ON_GROUND", "IN_AIR", "TAKEOFF", "LANDING")
-_CHARGE_STATE = ("UNDEFINED", "OK", "LOW", "CRITICAL", "EMERGENCY", "FAILED", "UNHEALTHY", "CHARGING")
 _STATUSTEXT_CHUNK = 50  # bytes of text per STATUSTEXT; a shorter chunk ends a chunked text
 _F64 = struct.Struct("<d")
 _KIND_OF_BYTE: Final = {int(kind): kind for kind in Kind}
@@ -558,7 +542,7 @@ class MonitorState:
     def _new_boot(self, old_ms: float, new_ms: float) -> None:
         self._reset_boot()
         self.boot += 1
-        self._note(_SEVERITY_NOTICE, f"vehicle restarted: time_boot_ms went back from {old_ms:.0f} to {new_ms:.0f} (boot {self.boot})")
+        self._note(MavSeverity.NOTICE, f"vehicle restarted: time_boot_ms went back from {old_ms:.0f} to {new_ms:.0f} (boot {self.boot})")
 
     # --- MAVLink ------------------------------------------------------------------------------
     def feed_mavlink(self, msg: Any, wall_s: float) -> bool:
@@ -567,12 +551,12 @@ class MonitorState:
         if kind == "BAD_DATA":
             return False
         if self.sysid is None:
-            if kind != "HEARTBEAT" or msg.type == _MAV_TYPE_GCS or msg.autopilot == _MAV_AUTOPILOT_INVALID:
+            if kind != "HEARTBEAT" or msg.type == MavType.GCS or msg.autopilot == MavAutopilot.INVALID:
                 self._early.append((msg, wall_s))  # e.g. the STATUSTEXT a vehicle sends before its first HEARTBEAT
                 return False
             self.sysid, self.compid = msg.get_srcSystem(), msg.get_srcComponent()
             self.boot = 1
-            self._note(_SEVERITY_NOTICE, f"vehicle found: system {self.sysid} component {self.compid}")
+            self._note(MavSeverity.NOTICE, f"vehicle found: system {self.sysid} component {self.compid}")
             early, self._early = list(self._early), deque()
             for early_msg, early_wall in early:
                 self.feed_mavlink(early_msg, early_wall)
@@ -582,7 +566,7 @@ class MonitorState:
             self._lost = False
             gap = wall_s - (self._last_msg_wall or wall_s)
             self._rtf.clear()  # the factor restarts from the resumed stream
-            self._note(_SEVERITY_NOTICE, f"link resumed after {gap:.1f} s")
+            self._note(MavSeverity.NOTICE, f"link resumed after {gap:.1f} s")
         self._last_msg_wall = wall_s
         time_ms = getattr(msg, "time_boot_ms", None)
         if time_ms is not None:
@@ -641,11 +625,11 @@ class MonitorState:
         except UnknownModeError:
             mode = f"custom {int(msg.custom_mode):#010x}"
         self._uav["mode"] = mode
-        self._uav["armed"] = bool(msg.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)
-        self._uav["system_status"] = _name(_MAV_STATE, msg.system_status)
+        self._uav["armed"] = bool(msg.base_mode & MavModeFlag.SAFETY_ARMED)
+        self._uav["system_status"] = _name(MavState, msg.system_status)
 
     def _extended_sys_state(self, msg: Any, wall_s: float) -> None:
-        self._uav["landed_state"] = _name(_LANDED_STATE, msg.landed_state)
+        self._uav["landed_state"] = _name(MavLandedState, msg.landed_state)
 
     def _local_position(self, msg: Any, wall_s: float) -> None:
         ned, vned = (msg.x, msg.y, msg.z), (msg.vx, msg.vy, msg.vz)
@@ -657,8 +641,7 @@ class MonitorState:
 
     def _attitude(self, msg: Any, wall_s: float) -> None:
         roll, pitch, yaw = msg.roll, msg.pitch, msg.yaw
-        # frames.py: roll_frd = roll_flu, pitch_frd = -pitch_flu, yaw_ned = pi/2 - yaw_enu
-        flu = (roll, -pitch, wrap_pi(math.pi / 2 - yaw))
+        flu = (roll, -pitch, yaw_enu_from_ned(yaw))  # roll_frd = roll_flu, pitch_frd = -pitch_flu
         self._uav.update(attitude_frd_ned_deg=_deg((roll, pitch, yaw)), attitude_flu_enu_deg=_deg(flu),
                          body_rates_frd_deg_s=_deg((msg.rollspeed, msg.pitchspeed, msg.yawspeed)))  # fmt: skip
 
@@ -690,7 +673,7 @@ class MonitorState:
             current_a=None if msg.current_battery == -1 else msg.current_battery / 100.0,
             remaining_pct=None if msg.battery_remaining == -1 else float(msg.battery_remaining),
             consumed_mah=None if msg.current_consumed == -1 else float(msg.current_consumed),
-            charge_state=_name(_CHARGE_STATE, getattr(msg, "charge_state", 0)),
+            charge_state=_name(MavBatteryChargeState, getattr(msg, "charge_state", 0)),
         )
 
     def _statustext(self, msg: Any, wall_s: float) -> None:
@@ -709,7 +692,7 @@ class MonitorState:
 
     # --- log --------------------------------------------------------------------------------
     def _add_log(self, severity: int, text: str, source: str) -> None:
-        self._log.append(LogLine(self.sim_time_s, severity, _name(_SEVERITY, severity), text, source))
+        self._log.append(LogLine(self.sim_time_s, severity, _name(MavSeverity, severity), text, source))
 
     def _note(self, severity: int, text: str) -> None:
         self._add_log(severity, text, "monitor")
@@ -722,7 +705,7 @@ class MonitorState:
         if (status, endpoint, error) != (old.status, old.endpoint, old.error) and status in ("connected", "unreachable"):
             where = f" {endpoint}" if endpoint else ""
             why = f": {error}" if error else ""
-            self._note(_SEVERITY_NOTICE if status == "connected" else _SEVERITY_WARNING, f"zenoh {status}{where}{why}")
+            self._note(MavSeverity.NOTICE if status == "connected" else MavSeverity.WARNING, f"zenoh {status}{where}{why}")
         self._zenoh = ZenohView(status, endpoint, error, decode_errors, ())
 
     def feed_zenoh(self, batch: ZenohBatch, wall_s: float) -> None:
@@ -750,7 +733,7 @@ class MonitorState:
         if wall_s - self._last_msg_wall > self.link_timeout_s:
             self._lost = True
             self.link_losses += 1
-            self._note(_SEVERITY_WARNING, f"link lost: no message for {wall_s - self._last_msg_wall:.1f} s")
+            self._note(MavSeverity.WARNING, f"link lost: no message for {wall_s - self._last_msg_wall:.1f} s")
 
     @property
     def link_status(self) -> str:
@@ -855,8 +838,12 @@ _HANDLERS = {
 }
 
 
-def _name(names: tuple[str, ...], value: int) -> str:
-    return names[value] if 0 <= value < len(names) else str(value)
+def _name(kind: type[IntEnum], value: int) -> str:
+    """The entry's name without the enum's prefix (``MavState.ACTIVE`` -> ``"ACTIVE"``), the number if unknown."""
+    try:
+        return kind(value).name
+    except ValueError:
+        return str(value)
 
 
 def _deg(v: tuple[float, float, float]) -> Vec3:

@@ -27,11 +27,8 @@ from gcs.monitor_state import (
 from gcs.monitor_view import render_text
 from uavm_sitl.contracts.errors import ProtocolError
 from uavm_sitl.contracts.protocol.dialect import load_dialect
-from uavm_sitl.contracts.protocol.px4_modes import (
-    MAV_AUTOPILOT_PX4,
-    MAV_MODE_FLAG_SAFETY_ARMED,
-    Px4Mode,
-)
+from uavm_sitl.contracts.protocol.enums import MavAutopilot, MavModeFlag
+from uavm_sitl.contracts.protocol.px4_modes import Px4Mode
 from uavm_sitl.contracts.protocol.zenoh_schema import Kind, decode, encode
 
 _d = load_dialect()
@@ -69,8 +66,8 @@ class Sender:
 
 
 def heartbeat(mode: Px4Mode = Px4Mode.AUTO_LOITER, armed: bool = True, mav_type: int = 4) -> Any:
-    base = 1 | (MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
-    return message("HEARTBEAT", type=mav_type, autopilot=MAV_AUTOPILOT_PX4, base_mode=base, custom_mode=int(mode),
+    base = 1 | (MavModeFlag.SAFETY_ARMED if armed else 0)
+    return message("HEARTBEAT", type=mav_type, autopilot=MavAutopilot.PX4, base_mode=base, custom_mode=int(mode),
                    system_status=4)  # fmt: skip
 
 
@@ -179,13 +176,6 @@ def test_a_payload_of_the_wrong_kind_or_malformed_is_refused() -> None:
 
 
 # --- MAVLink: vehicle, rates, loss --------------------------------------------------------------
-def test_the_expected_rates_are_the_vehicles_defaults() -> None:
-    from firmware_sim.io.mavlink.messages import DEFAULT_INTERVALS_US
-
-    defaults = {_d.mavlink_map[msg_id].msgname: 1e6 / us for msg_id, us in DEFAULT_INTERVALS_US.items()}
-    assert defaults == pytest.approx(EXPECTED_MAVLINK_HZ, rel=1e-4)
-
-
 def test_only_the_vehicle_is_monitored_and_what_it_sent_before_its_heartbeat_is_kept() -> None:
     state = MonitorState()
     gcs, other, vehicle = Sender(255, 190), Sender(7, 1), Sender(3, 1)

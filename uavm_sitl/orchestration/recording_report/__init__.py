@@ -74,13 +74,7 @@ One concept per module:
 - :mod:`.command`        ``uavm-sitl report``: :func:`register`, :func:`run_report`
 """
 
-from uavm_sitl.orchestration.recording_report.angles import (
-    attitude_enu_flu,
-    pose_error,
-    rotation_matrices,
-    rpy_rates,
-    wrap,
-)
+from uavm_sitl.orchestration.recording_report.angles import attitude_enu_flu, pose_error
 from uavm_sitl.orchestration.recording_report.command import register, run_report
 from uavm_sitl.orchestration.recording_report.interpolation import (
     hermite,
@@ -117,5 +111,5 @@ __all__ = ["INTERPOLATION", "MATCH_ANGLE_RAD", "MATCH_POSITION_M", "NOT_IN_TELEM
            "SIGMA_EVERY_ROWS", "Gains", "ReportSeries", "RunData", "SetpointChange", "Stream", "attitude_enu_flu",
            "build_series", "choose_run", "ee_setpoint_on_grid", "hermite", "hold", "infer_scenario", "interpolate",
            "interpolate_angles", "interpolate_pose", "make_report", "origin_row", "pose_error", "register",
-           "report_params", "rotation_matrices", "rpy_rates", "run_data", "run_report", "sigma_min_J_eq",
-           "solve_ee_setpoint", "window_end", "wrap"]  # fmt: skip
+           "report_params", "run_data", "run_report", "sigma_min_J_eq",
+           "solve_ee_setpoint", "window_end"]  # fmt: skip

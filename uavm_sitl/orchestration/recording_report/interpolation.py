@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from uavm_sitl.orchestration.recording_report.angles import wrap
+from uavm_sitl.contracts.rotations import wrap_pi_array
 
 Array = NDArray[np.float64]
 
@@ -51,7 +51,7 @@ def hold(t: Array, values: Array, grid_t: Array) -> Array:
 
 def interpolate_angles(t: Array, rpy: Array, rates: Array, grid_t: Array) -> Array:
     """RPY interpolated (Hermite, with their rates) with each angle unwrapped first, wrapped back after."""
-    return wrap(hermite(t, np.unwrap(rpy, axis=0), rates, grid_t))
+    return wrap_pi_array(hermite(t, np.unwrap(rpy, axis=0), rates, grid_t))
 
 
 def interpolate_pose(t: Array, pose: Array, rate: Array, grid_t: Array) -> Array:

@@ -15,12 +15,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uavm_sitl.contracts.errors import UavmError
-from uavm_sitl.orchestration.recording_report.angles import (
-    attitude_enu_flu,
-    pose_error,
-    rotation_matrices,
-    rpy_rates,
-)
+from uavm_sitl.contracts.rotations import matrices_from_rpy, rpy_rates
+from uavm_sitl.orchestration.recording_report.angles import attitude_enu_flu, pose_error
 from uavm_sitl.orchestration.recording_report.interpolation import (
     hermite,
     hold,
@@ -94,7 +90,7 @@ def build_series(
     uav_rpy_samples = attitude_enu_flu(att.fields["roll"], att.fields["pitch"], att.fields["yaw"])
     rates = np.column_stack((att.fields["rollspeed"], -att.fields["pitchspeed"], -att.fields["yawspeed"]))  # FRD -> FLU
     uav_rpy = interpolate_angles(att.t, uav_rpy_samples, rpy_rates(uav_rpy_samples, rates), t)
-    R_f = rotation_matrices(uav_rpy)
+    R_f = matrices_from_rpy(uav_rpy)
     pos_enu = np.column_stack((lpn.fields["y"], lpn.fields["x"], -lpn.fields["z"]))
     vel_enu = np.column_stack((lpn.fields["vy"], lpn.fields["vx"], -lpn.fields["vz"]))
     r_f = hermite(lpn.t, pos_enu, vel_enu, t)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from uavm_sitl.orchestration.recording_report.angles import rotation_matrices, wrap
+from uavm_sitl.contracts.rotations import matrices_from_rpy, wrap_pi_array
 
 Array = NDArray[np.float64]
 
@@ -41,10 +41,10 @@ def solve_ee_setpoint(x_e: Array, xdot_e: Array, eta_m: Array, gains: Gains) -> 
     out = np.empty_like(x_e)
     for i in range(x_e.shape[0]):
         rpy = x_e[i, 3:]
-        T = transform_T(rotation_matrices(rpy[None, :])[0], rpy)
+        T = transform_T(matrices_from_rpy(rpy[None, :])[0], rpy)
         wrench = np.linalg.solve(T.T, eta_m[i])
         out[i] = x_e[i] + (wrench + gains.K_d * xdot_e[i]) / gains.K_p
-    out[:, 3:] = wrap(out[:, 3:])
+    out[:, 3:] = wrap_pi_array(out[:, 3:])
     return out
 
 

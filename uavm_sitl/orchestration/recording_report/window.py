@@ -12,7 +12,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from uavm_sitl.orchestration.recording_report.angles import wrap
+from uavm_sitl.contracts.rotations import wrap_pi_array
 from uavm_sitl.orchestration.recording_report.setpoint import SetpointChange
 from uavm_sitl.orchestration.scenarios import Scenario
 
@@ -32,7 +32,7 @@ def infer_scenario(force: Array) -> str:
 
 def _matches(change: SetpointChange, target: Sequence[float]) -> bool:
     d = np.abs(np.array(change.x_e) - np.array(target))
-    d[3:] = np.abs(wrap(d[3:]))
+    d[3:] = np.abs(wrap_pi_array(d[3:]))
     return bool(d[:3].max() <= MATCH_POSITION_M and d[3:].max() <= MATCH_ANGLE_RAD)
 
 

@@ -64,9 +64,9 @@ def check_zenoh(r: SoakReport, zenoh: ZenohMeter) -> None:
 def check_mavlink(r: SoakReport, meter: MavlinkMeter, requested: Mapping[int, float], window_s: float,
                   out: Path) -> None:  # fmt: skip
     """``mavlink_rates`` (every stream of the GCS link) and ``mavlink_seq`` (the GCS link, the API link's tlog)."""
-    from firmware_sim.io.mavlink.messages import DEFAULT_INTERVALS_US
+    from uavm_sitl.contracts.stream_rates import intervals_us_by_id
 
-    expected = expected_rates(DEFAULT_INTERVALS_US, requested)
+    expected = expected_rates(intervals_us_by_id(meter.mavutil.mavlink), requested)
     streams: dict[str, dict[str, Any]] = {}
     ok = True
     for msg_id, hz in sorted(expected.items(), key=lambda item: -item[1]):
