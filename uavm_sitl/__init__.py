@@ -2,7 +2,7 @@
 
 Three layers, lowest first; each imports only the ones below it (tests/unit/test_layers.py):
 
-- :mod:`uavm_sitl.contracts`      parameters, errors, protocol, geodesy, limits, rotations
+- :mod:`uavm_sitl.contracts`      parameters, errors, protocol, geodesy, limits, stream rates, rotations
 - :mod:`uavm_sitl.transport`      Zenoh client and access control, ports, router
 - :mod:`uavm_sitl.orchestration`  ``uavm-sitl``, scenarios, bench, demo, soak, report, pytest plugin
 
