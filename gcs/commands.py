@@ -108,15 +108,15 @@ def register(subparsers: Any, common: argparse.ArgumentParser) -> None:
 
     p = add("goto", parents=[common], help="fly the UAV to a position relative to home",
             description="UAV position set-point (DO_REPOSITION) in metres relative to home; waits until within"
-                        " --tolerance and reports the error left. Frames: enu (x east, y north, z up) or ned"
-                        " (x north, y east, z down).")  # fmt: skip
+                        " --tolerance and stopped there, and reports the error left. Frames: enu (x east, y north, z up)"
+                        " or ned (x north, y east, z down).")  # fmt: skip
     for axis in ("x", "y", "z"):
         p.add_argument(axis, type=_float, metavar=axis.upper(), help=f"{axis} (m from home, in --frame)")
     p.add_argument("--yaw", type=_float, metavar="DEG",
                    help="heading (deg; enu: 0 east, counter-clockwise; ned: 0 north, clockwise; default: keep)")  # fmt: skip
     p.add_argument("--frame", choices=("enu", "ned"), default="enu", help="frame of X Y Z and --yaw (default enu)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
-    _wait_options(p, "until within the tolerance", tolerance=0.3)
+    _wait_options(p, "until within the tolerance and stopped", tolerance=0.3)
     p.set_defaults(run=_runner(flight, "run_goto"))
 
     p = add("ee", parents=[common], help="end-effector pose set-point in the fuselage frame {f}",

@@ -16,7 +16,8 @@ accepted the command.
 - land: NAV_LAND, then wait until on the ground and (COM_DISARM_LAND >= 0) disarmed.
 - rtl: NAV_RETURN_TO_LAUNCH, then wait until it has flown and is on the ground again (and disarmed, as land).
 - goto X Y Z: DO_REPOSITION (``action.goto_location``, lat/lon/alt AMSL from the
-  vehicle's HOME_POSITION), then wait until within ``--tolerance`` (3-D) of the target.
+  vehicle's HOME_POSITION), then wait until within ``--tolerance`` (3-D) of the target
+  and stopped there (:meth:`~gcs.commands_logic.UavTarget.reached`).
 - ee X Y Z [ROLL PITCH YAW]: UAVM_EE_SETPOINT over mavlink_direct. The message has no
   ACK: a refusal is the vehicle's STATUSTEXT warning about the end-effector within
   :data:`REFUSAL_WINDOW_S` of simulation time (and at least :data:`REFUSAL_WINDOW_WALL_S`
@@ -46,8 +47,8 @@ from gcs.commands_logic import (
     wrap180,
 )
 from gcs.commands_view import vector
-from gcs.errors import NoVehicle, Refused
-from gcs.link import WARNING_LEVEL, Link, SimClock, first
+from gcs.errors import NoVehicle, Refused, VehicleFailed
+from gcs.link import WARNING_LEVEL, Link, SimClock
 from uavm_sitl.contracts.errors import UavmError
 
 #: Simulation seconds for a command's effect to show in telemetry (HEARTBEAT is 1 Hz of simulation time).
@@ -55,8 +56,8 @@ CONFIRM_S = 3.0
 #: Simulation seconds after an end-effector set-point within which a refusal STATUSTEXT arrives.
 REFUSAL_WINDOW_S = 0.5
 REFUSAL_WINDOW_WALL_S = 0.2
-#: Wall seconds to wait for the first value of a telemetry stream (the vehicle sends them at >= 0.5 Hz).
-FIRST_VALUE_WALL_S = 5.0
+#: Simulation seconds to wait for HOME_POSITION (streamed every 2 s of simulation time).
+HOME_WAIT_S = 3.0
 
 
 def _name(value: object) -> str | None:
@@ -204,10 +205,19 @@ async def _come_down(args: argparse.Namespace, what: str, started: str, done: st
 
 # --- goto ------------------------------------------------------------------------------------------
 async def vehicle_home(link: Link) -> Home:
-    """The vehicle's home (HOME_POSITION) as a :class:`Home`; NoVehicle if it sends none."""
-    home = await first(link.telemetry.subscribe_home(), FIRST_VALUE_WALL_S)
-    if home is None:
-        raise NoVehicle(f"vehicle {link.system_id} sent no HOME_POSITION within {FIRST_VALUE_WALL_S:g} s")
+    """The vehicle's home (HOME_POSITION) as a :class:`Home`; NoVehicle if it sends none.
+
+    Waited for in simulation time: at --speed max on a loaded machine 2 s of simulation time can
+    take longer than any fixed wall-time wait (the clock's stall detection is the wall-time net).
+    """
+    clock = await link.clock()
+    watch = link.watch(link.telemetry.subscribe_home())
+    try:
+        await clock.until(lambda: watch.latest is not None, HOME_WAIT_S, lambda: "")
+    except VehicleFailed:
+        raise NoVehicle(f"vehicle {link.system_id} sent no HOME_POSITION within {HOME_WAIT_S:g} s of simulation time") from None
+    home = watch.latest
+    assert home is not None
     return Home(float(home.latitude_deg), float(home.longitude_deg), float(home.absolute_altitude_m))
 
 
@@ -217,8 +227,27 @@ def _goto_report(target: UavTarget, pv: Any, yaw_deg: float | None, frame: str) 
     error = target.error_m(*ned)
     yaw_error = None if target.yaw_ned_deg is None or yaw_deg is None else abs(wrap180(yaw_deg - target.yaw_ned_deg))
     data = {"target_ned_m": target.ned, "target_enu_m": target.enu, "position_ned_m": ned,
-            "position_enu_m": (ned[1], ned[0], -ned[2]), "error_m": error, "yaw_error_deg": yaw_error, "frame": frame}  # fmt: skip
+            "position_enu_m": (ned[1], ned[0], -ned[2]), "error_m": error, "speed_m_s": _speed(pv),
+            "yaw_error_deg": yaw_error, "frame": frame}  # fmt: skip
     return error, yaw_error, data
+
+
+def _speed(pv: Any) -> float:
+    """|v| (m/s) of a PositionVelocityNed."""
+    v = pv.velocity
+    return math.hypot(float(v.north_m_s), float(v.east_m_s), float(v.down_m_s))
+
+
+def _goto_reached(target: UavTarget, pv: Any, tolerance_m: float) -> bool:
+    p = pv.position
+    return target.reached(float(p.north_m), float(p.east_m), float(p.down_m), _speed(pv), tolerance_m)
+
+
+def _goto_left(target: UavTarget, pv: Any, tolerance_m: float, frame: str) -> str:
+    """The timeout message's "N m left", and the speed when within tolerance but not stopped."""
+    error = _goto_report(target, pv, None, frame)[0]
+    moving = f" (within it, but still moving at {_speed(pv):.2f} m/s)" if error <= tolerance_m else ""
+    return f"{error:.2f} m left{moving}"
 
 
 async def run_goto(args: argparse.Namespace) -> int:
@@ -232,16 +261,16 @@ async def run_goto(args: argparse.Namespace) -> int:
         await link.request("goto", lambda: link.action.goto_location(lat, lon, alt, yaw))
         await clock.until(lambda: pv.latest is not None, CONFIRM_S, lambda: "goto: no LOCAL_POSITION_NED from the vehicle")
 
-        def error() -> float:
-            return _goto_report(target, pv.latest, None, args.frame)[0]
+        def there() -> bool:
+            return _goto_reached(target, pv.latest, args.tolerance)
 
         reached = True
         if not args.no_wait:
-            await clock.until(lambda: error() <= args.tolerance, args.sim_timeout, lambda: (
+            await clock.until(there, args.sim_timeout, lambda: (
                 f"goto: not within {args.tolerance:g} m of the target after {args.sim_timeout:g} s of simulation time:"
-                f" {error():.2f} m left"))  # fmt: skip
+                f" {_goto_left(target, pv.latest, args.tolerance, args.frame)}"))  # fmt: skip
         else:
-            reached = error() <= args.tolerance
+            reached = there()
         yaw_now = None if attitude.latest is None else float(attitude.latest.yaw_deg)
         err, yaw_err, data = _goto_report(target, pv.latest, yaw_now, args.frame)
         data |= {"system_id": link.system_id, "t": clock.now_s, "reached": reached, "tolerance_m": args.tolerance}

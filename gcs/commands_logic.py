@@ -10,7 +10,7 @@ Interface
 ---------
 - UAV set-points: :func:`uav_target` ``(x, y, z, frame, yaw_deg) -> UavTarget`` (validated like
   mission waypoints), :meth:`UavTarget.geodetic` (DO_REPOSITION's lat/lon/alt AMSL from the
-  vehicle's home), :meth:`UavTarget.error_m`.
+  vehicle's home), :meth:`UavTarget.error_m`, :meth:`UavTarget.reached` (within tolerance and stopped).
 - End-effector set-points: :func:`ee_target` ``(x, y, z, roll_deg, pitch_deg, yaw_deg) -> EeTarget``
   (validated like mission ``ee`` items; angles in rad as float32 within the vehicle's bounds),
   :meth:`EeTarget.errors` (position m, orientation rad), :class:`Settle` ("it stopped moving").
@@ -67,6 +67,11 @@ def wrap180(deg: float) -> float:
 
 
 # --- UAV position set-points ------------------------------------------------------------------
+#: A UAV slower than this (m/s) has stopped: within tolerance and slower it is at a turning point inside the
+#: tolerance, not passing through, and every later swing of the position loop is smaller.
+UAV_STILL_M_S = 0.02
+
+
 @dataclass(frozen=True)
 class UavTarget:
     """A UAV position set-point relative to home, NED (m), and a NED yaw (deg, 0 north, clockwise; None keeps)."""
@@ -93,6 +98,15 @@ class UavTarget:
     def error_m(self, north: float, east: float, down: float) -> float:
         """3-D distance (m) of the UAV at (north, east, down) from the target."""
         return math.dist((north, east, down), self.ned)
+
+    def reached(self, north: float, east: float, down: float, speed_m_s: float, tolerance_m: float) -> bool:
+        """Within ``tolerance_m`` (3-D) of the target and slower than :data:`UAV_STILL_M_S` there.
+
+        The position loop swings through a new set-point several times before it settles (a 2.5 m
+        step: through the target at ~0.3 m/s, then 0.31, 0.13, 0.05 m past it on alternate sides, one
+        swing every ~3.5 s of simulation time): passing within tolerance is not arriving.
+        """
+        return self.error_m(north, east, down) <= tolerance_m and speed_m_s < UAV_STILL_M_S
 
 
 def uav_target(x: float, y: float, z: float, frame: Frame = "enu", yaw_deg: float | None = None) -> UavTarget:

@@ -81,6 +81,14 @@ def test_uav_error_is_the_3d_distance() -> None:
 
 
 # --- end-effector set-points -------------------------------------------------------------------
+def test_a_uav_passing_through_its_target_has_not_reached_it() -> None:
+    target = cl.uav_target(0.0, 0.0, 3.0)
+    assert target.reached(0.05, 0.0, -3.0, 0.0, 0.1)  # within tolerance, stopped
+    assert not target.reached(0.05, 0.0, -3.0, 0.3, 0.1)  # within tolerance at 0.3 m/s: it swings on past
+    assert not target.reached(0.2, 0.0, -3.0, 0.0, 0.1)  # stopped short
+    assert target.reached(0.0, 0.0, -3.0, 0.99 * cl.UAV_STILL_M_S, 0.1) and not target.reached(0.0, 0.0, -3.0, cl.UAV_STILL_M_S, 0.1)
+
+
 def test_ee_target_in_radians_as_float32_and_its_limits() -> None:
     t = cl.ee_target(0.45, 0.05, -0.7, 0.0, 5.7, 0.0)
     assert (t.x, t.y, t.z) == (_f32(0.45), _f32(0.05), _f32(-0.7))
