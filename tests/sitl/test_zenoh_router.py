@@ -12,7 +12,7 @@ import signal
 import subprocess
 import sys
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from pathlib import Path
 
 import pytest
@@ -71,7 +71,13 @@ def _all_steps(endpoint: str, credentials: Credentials | None, vehicle_args: lis
             kind_of = {"WrenchSample": Kind.WRENCH, "CommandWrenchSample": Kind.COMMAND_WRENCH,
                        "PassivitySample": Kind.PASSIVITY}  # fmt: skip
             while not all(s and s[-1] >= STEPS - 1 for s in seqs.values()):
-                sample = stream.get(timeout=WAIT_S)
+                try:
+                    sample = stream.get(timeout=WAIT_S)
+                except TimeoutError:  # say how far it got and whether the vehicle saw the subscriber (--zenoh-wait)
+                    with suppress(subprocess.TimeoutExpired):
+                        vehicle.process.wait(timeout=WAIT_S)  # its log complete
+                    read = {kind.name: (len(s), s[-1] if s else None) for kind, s in seqs.items()}
+                    pytest.fail(f"samples stopped: (count, last seq) {read}; vehicle: {vehicle.stderr()[-800:]}")
                 seqs[kind_of[type(sample).__name__]].append(sample.seq)
         assert vehicle.process.wait(timeout=WAIT_S) == 0, vehicle.stderr()
     return seqs
