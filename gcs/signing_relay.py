@@ -67,6 +67,7 @@ from pymavlink.generator.mavcrc import x25crc
 from uavm_sitl.contracts.protocol.signing import (
     INCOMPAT_SIGNED,
     SIGNATURE_BLOCK_LEN,
+    TIMESTAMP_MAX,
     SignatureCheck,
     load_key,
     signing_timestamp,
@@ -78,8 +79,6 @@ from uavm_sitl.contracts.errors import UavmError
 MAGIC_V1, MAGIC_V2 = 0xFE, 0xFD
 HEADER_V1, HEADER_V2 = 6, 10  # bytes before the payload, magic included
 CRC_LEN = 2
-#: The largest signing timestamp (48 bits).
-TIMESTAMP_MAX = (1 << 48) - 1
 #: Largest datagram read (a MAVLink 2 frame is at most 280 bytes; several may share one).
 MAX_DATAGRAM_BYTES = 65535
 #: Receive buffer asked for on both sockets: a vehicle at --speed max sends in bursts.

@@ -55,7 +55,9 @@ from firmware_sim.io.mavlink.mission_service import MissionService, mission_item
 from firmware_sim.io.mavlink.offboard import parse_local_ned
 from firmware_sim.io.mavlink.params_service import ParamsService
 from firmware_sim.io.mavlink.replies import answer_ftp, answer_timesync
-from uavm_sitl.contracts.protocol.signing import load_key, parse_policy
+from uavm_sitl.contracts.protocol.signing import SignatureCheck, load_key, parse_policy
+from firmware_sim.io.mavlink.signing_state import SigningState
+from firmware_sim.io.mavlink.signing_state import default_path as default_state_path
 from firmware_sim.io.mavlink.telemetry import TelemetryScheduler
 from firmware_sim.core.land_detector import LandDetector, LandDetectorParams, LandState
 from firmware_sim.core.model import X_E_INITIAL, X_E_STOWED, load_model
@@ -103,6 +105,7 @@ class NodeConfig:
     zenoh_wait_s: float = 0.0  # wall seconds to wait for Zenoh subscribers before the first step
     signing_key: bytes | None = field(default=None, repr=False)  # never printed
     signing_require: frozenset[str] = frozenset({"gcs"})
+    signing_state: Path | None = None  # the signing stream table's file (io.mavlink.signing_state); None: memory only
     zenoh: ZenohSettings = ZenohSettings()  # peer on tcp/127.0.0.1:7447+N (zenoh_settings); 'off': no zenoh
 
     @property
@@ -150,10 +153,11 @@ class Node:
         self._pending_ee: tuple[float, ...] | None = None
         self.battery = Battery(self.params, uavm.total_mass * self.params["SIM_GRAVITY"])
         self.links: list[MavlinkLink] = []
+        check = None if config.signing_key is None else _signature_check(config.signing_key, config.signing_state)
         for link_id, link_config in enumerate(config.link_configs()):
             link = MavlinkLink(link_config, self.system_id, COMPONENT_ID)
-            if config.signing_key is not None:
-                link.enable_signing(config.signing_key, link_id, link_config.name in config.signing_require)
+            if check is not None:  # one stream table for both links: a frame taken on one is a replay on the other
+                link.enable_signing(check.key, link_id, link_config.name in config.signing_require, check)
             self.links.append(link)
         self._poller = InputPoller(self.links)
         self._schedulers = {id(link): TelemetryScheduler(DEFAULT_INTERVALS_US, set(BUILDERS)) for link in self.links}
@@ -239,7 +243,7 @@ class Node:
             for link in self.links
         )
         zenoh = "zenoh off" if self.zenoh is None else self.zenoh.describe()
-        signed = [link.config.name for link in self.links if link.signature is not None]
+        signed = [link.config.name for link in self.links if link.require_signed]
         signing = f"; signing required on {','.join(signed)}" if signed else ""
         return f"firmware-sim ready: sysid {self.system_id} compid {COMPONENT_ID}; {links}; speed {speed}; {zenoh}{signing}"
 
@@ -421,6 +425,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="MAVLink 2 signing key: 64 hex digits or a passphrase (SHA-256, as MAVProxy's signing key)")
     p.add_argument("--signing-require", default="gcs", metavar="LINKS",
                    help="links that accept only signed input: gcs, api, gcs,api or none (default gcs; MAVSDK 4 cannot sign)")
+    p.add_argument("--signing-state", type=Path, metavar="FILE",
+                   help="where the signing timestamps survive restarts, so a captured frame cannot be replayed after one "
+                   "(default: beside the key file, KEYFILE.sysid<N>.timestamps)")  # fmt: skip
     p.add_argument("--zenoh-wait", type=float, default=0.0, metavar="S",
                    help="before the first step, wait up to S wall seconds for a subscriber on every Zenoh key "
                         "(meanwhile a HEARTBEAT with state BOOT every wall second)")
@@ -466,7 +473,22 @@ def config_from_args(argv: Sequence[str] | None) -> NodeConfig:
         zenoh_wait_s=args.zenoh_wait,
         signing_key=None if args.signing_key is None else load_key(args.signing_key),
         signing_require=parse_policy(args.signing_require),
+        signing_state=_signing_state_path(args.signing_key, args.signing_state, args.instance + 1),
     )
+
+
+def _signing_state_path(key_file: Path | None, state: Path | None, system_id: int) -> Path | None:
+    """``--signing-state``, by default beside ``--signing-key``; it needs a key."""
+    if key_file is None:
+        if state is not None:
+            raise UavmError("--signing-state needs --signing-key")
+        return None
+    return default_state_path(key_file, system_id) if state is None else state
+
+
+def _signature_check(key: bytes, state: Path | None) -> SignatureCheck:
+    """The vehicle's stream table, read from (and written ahead to) ``state`` when given."""
+    return SignatureCheck(key) if state is None else SigningState(state).open(key)
 
 
 def load_params(path: Path | None, overrides: dict[str, str]) -> ParamSet:

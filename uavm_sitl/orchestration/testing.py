@@ -137,8 +137,16 @@ def vehicle_command(
 START_ATTEMPTS = 3
 
 
-def start_vehicle(**settings: Any) -> RunningVehicle:
-    """Start ``firmware-sim`` on free ports and wait until it is ready (keywords: :func:`vehicle_command`)."""
+def start_vehicle(*, layout: ports.Layout | None = None, api_port: int | None = None, **settings: Any) -> RunningVehicle:
+    """Start ``firmware-sim`` on free ports and wait until it is ready (keywords: :func:`vehicle_command`).
+
+    ``layout`` and ``api_port`` (both, e.g. an earlier vehicle's, to restart it as the same
+    instance on the same ports) replace the free ones; those ports are then tried once.
+    """
+    if (layout is None) != (api_port is None):
+        raise ValueError("start_vehicle: give layout and api_port together")
+    if layout is not None and api_port is not None:
+        return _start_once(settings, (layout, api_port))
     for attempt in range(START_ATTEMPTS):
         try:
             return _start_once(settings)
@@ -152,9 +160,12 @@ class _PortTaken(UavmError):
     """The vehicle could not bind a port that was free a moment before."""
 
 
-def _start_once(settings: dict[str, Any]) -> RunningVehicle:
-    layout = ports.free_layout()
-    api_port = _free_udp_port(exclude={layout.gcs_port, layout.gcs_local, layout.api_local})
+def _start_once(settings: dict[str, Any], where: tuple[ports.Layout, int] | None = None) -> RunningVehicle:
+    if where is None:
+        layout = ports.free_layout()
+        api_port = _free_udp_port(exclude={layout.gcs_port, layout.gcs_local, layout.api_local})
+    else:
+        layout, api_port = where
     cmd = vehicle_command(layout, api_port, **settings)
     stderr = tempfile.TemporaryFile(mode="w+")  # a file: a chatty vehicle never blocks on a full pipe
     process = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=stderr, text=True, env={**os.environ})

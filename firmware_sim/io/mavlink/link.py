@@ -16,7 +16,9 @@ all. Every datagram is parsed on its own (the parser is reset in between), so a
 truncated frame cannot swallow the start of the next datagram;
 frames with a bad CRC, garbage bytes, unknown messages and messages addressed
 to another system or component are dropped; so is unsigned or badly signed input
-on a link that requires signing (:mod:`uavm_sitl.contracts.protocol.signing`).
+on a link that requires signing (:mod:`uavm_sitl.contracts.protocol.signing`). The
+vehicle's links share one stream table (:meth:`MavlinkLink.enable_signing`), so a
+signed frame taken on one link is refused as a replay on any other.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from uavm_sitl.contracts.protocol.signing import SignatureCheck, signing_timestamp
+from uavm_sitl.contracts.protocol.signing import SignatureCheck, is_signed, signing_timestamp
 from uavm_sitl.contracts.errors import UavmError
 from uavm_sitl.contracts.protocol.dialect import load_dialect
 
@@ -75,14 +77,21 @@ class MavlinkLink:
         self._parser: Any = dialect.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
         self._parser.robust_parsing = True
         self.dropped_frames = 0  # frames with bad CRC / garbage, for diagnostics
-        self.signature: SignatureCheck | None = None  # set when this link requires signed input
+        self.signature: SignatureCheck | None = None  # the stream table, set with signing
+        self.require_signed = False  # only signed, fresh input is accepted
 
-    def enable_signing(self, key: bytes, link_id: int, require: bool) -> None:
-        """Sign every frame sent (MAVLink 2 signing, ``link_id``); if ``require``, accept only signed, fresh input."""
+    def enable_signing(self, key: bytes, link_id: int, require: bool, check: SignatureCheck | None = None) -> None:
+        """Sign every frame sent (MAVLink 2 signing, ``link_id``); if ``require``, accept only signed, fresh input.
+
+        ``check`` is the stream table (default: a new one); a vehicle gives all its links the
+        same, as PX4 shares its signing streams. A link that does not require signing accepts
+        anything, but a genuine signed frame it takes still advances the table.
+        """
         signing = self.mav.signing
         signing.secret_key, signing.link_id, signing.sign_outgoing = key, link_id, True
-        signing.timestamp = signing_timestamp()
-        self.signature = SignatureCheck(key) if require else None
+        self.signature = SignatureCheck(key) if check is None else check
+        signing.timestamp = max(signing_timestamp(), self.signature.newest)  # the larger of the clock and the stored
+        self.require_signed = require
 
     @property
     def local(self) -> Address:
@@ -140,9 +149,13 @@ class MavlinkLink:
             except OSError:  # e.g. ECONNREFUSED reported for an earlier send
                 continue
             decoded = self.decode_frames(data)
-            if self.signature is not None:  # unsigned, forged, replayed or stale frames are dropped here
-                check = self.signature
+            check = self.signature
+            if check is not None and self.require_signed:  # unsigned, forged, replayed or stale frames are dropped here
                 decoded = [m for m in decoded if check.accept(bytes(m.get_msgbuf()))]
+            elif check is not None:
+                for m in decoded:
+                    if is_signed(frame := m.get_msgbuf()):
+                        check.observe(bytes(frame))
             if decoded:  # only a peer that talks to this vehicle becomes the remote
                 self.remote = (address[0], address[1])
                 messages.extend(decoded)
