@@ -353,7 +353,7 @@ class Node:
         elif kind == "UAVM_EE_SETPOINT":  # checked once per step, the latest wins: the check runs an IK
             self._pending_ee = (msg.x, msg.y, msg.z, msg.roll, msg.pitch, msg.yaw)
         elif kind == "HEARTBEAT":
-            if msg.type == _d.MAV_TYPE_GCS:
+            if msg.type == _d.MAV_TYPE_GCS and self._is_configured_gcs(msg):
                 self.commander.gcs_heartbeat()
         elif kind == "TIMESYNC":
             answer_timesync(link.mav, msg, self.clock.time_us * 1000)
@@ -370,6 +370,15 @@ class Node:
             link.mav.command_ack_send(int(msg.command), _d.MAV_RESULT_DENIED, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
         self.warn(reason)
         return False
+
+    def _is_configured_gcs(self, msg: Any) -> bool:
+        """With MAV_GCS_SYSID set, only that system's heartbeats keep the GCS link alive (ArduPilot's rule).
+
+        PX4 counts any MAV_TYPE_GCS heartbeat; with a configured GCS, a foreign one would
+        hold off the link-loss failsafe after the configured GCS went silent.
+        """
+        allowed = int(self.params["MAV_GCS_SYSID"])
+        return allowed == 0 or msg.get_srcSystem() == allowed
 
     def _set_mission_current(self, seq: int) -> None:
         self.commander.set_mission_current(seq)
