@@ -14,6 +14,7 @@ from collections.abc import Iterator
 from typing import Any
 
 import pytest
+from pymavlink import mavutil
 
 from firmware_sim.core.flight.mission import MavCmd, MavFrame, MissionItem
 from uavm_sitl.contracts.geodesy import Home
@@ -153,6 +154,43 @@ def test_auto_mission_without_a_mission_is_refused(fast_sim: Sim) -> None:
     ack = fast_sim.command_long(d.MAV_CMD_DO_SET_MODE, *MISSION_MODE, attempts=3)
     assert ack.result == d.MAV_RESULT_DENIED
     assert any("mission" in t.lower() for t in fast_sim.texts())
+
+
+def test_a_client_re_sending_mission_count_keeps_others_out_only_until_mis_xfer_max() -> None:
+    """A hostile client (system 66) restarts its upload every 2 s; MIS_XFER_MAX = 5 s lets the fixture's client in."""
+    sim = start_sim("--set", "MIS_XFER_MAX=5")
+    hostile = mavutil.mavlink_connection(f"udpout:127.0.0.1:{sim.vehicle.layout.gcs_local}", source_system=66)
+    try:
+        items = mission(3.0)
+        first_ms = sim.sim_ms
+        next_hostile_ms, next_try_ms = first_ms, first_ms + 500
+        refused, accepted_ms, uploading = 0, None, False
+        while accepted_ms is None:
+            assert sim.sim_ms - first_ms < 10_000, f"kept out for 10 s of simulation time ({refused} refusals)"
+            if sim.sim_ms >= next_hostile_ms:
+                hostile.mav.mission_count_send(sim.sysid, 1, 3, 0)
+                next_hostile_ms += 2000
+            if sim.sim_ms >= next_try_ms and not uploading:
+                sim.mav.mav.mission_count_send(sim.sysid, 1, len(items), 0)
+                next_try_ms += 1000
+            msg = sim.recv()
+            if msg is None or getattr(msg, "target_system", None) != 245:  # the vehicle's answers to the hostile come here too
+                continue
+            if msg.get_type() == "MISSION_REQUEST_INT":
+                uploading = True
+                sim.mav.mav.mission_item_int_send(sim.sysid, 1, *items[msg.seq].raw)
+            elif msg.get_type() == "MISSION_ACK" and msg.type == d.MAV_MISSION_ERROR:
+                refused += 1
+            elif msg.get_type() == "MISSION_ACK":
+                assert msg.type == d.MAV_MISSION_ACCEPTED
+                accepted_ms = sim.sim_ms
+        assert refused >= 3  # "another transfer is in progress", as long as the hostile held it
+        assert accepted_ms - first_ms <= 5000 + 1000 + 300  # MIS_XFER_MAX, one retry interval, the links' latency
+        sim.collect(0.2)
+        assert any("cancelled: it took longer than MIS_XFER_MAX = 5 s" in t for t in sim.texts())
+    finally:
+        hostile.close()
+        stop_sim(sim)
 
 
 # --- MAVSDK mission_raw ------------------------------------------------------------------------------

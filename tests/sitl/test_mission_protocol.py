@@ -434,6 +434,90 @@ def test_a_second_upload_during_an_upload_is_refused(bench: Bench) -> None:
     assert first.of("MISSION_ACK")[0].type == d.MAV_MISSION_ACCEPTED and bench.service.mission.count == len(items)
 
 
+@dataclass
+class Contender:
+    """A client that asks to upload ``items`` every ``every_s`` of simulation time and answers what it is asked."""
+
+    client: Client
+    items: list[MissionItem]
+    every_s: float
+    answers: bool = True  # a hostile one only ever re-sends its MISSION_COUNT
+    next_us: int = 0
+    acks: list[tuple[int, int]] = field(default_factory=list)  # (simulation time us, MAV_MISSION_RESULT)
+
+    @property
+    def accepted_us(self) -> int | None:
+        return next((t for t, result in self.acks if result == d.MAV_MISSION_ACCEPTED), None)
+
+    def tick(self, now_us: int) -> None:
+        mine = self.client.conn.mav.srcSystem  # the link answers its latest peer: others' requests come here too
+        uploading = self.answers and any(m.target_system == mine for m in self.client.of("MISSION_REQUEST_INT"))
+        if now_us >= self.next_us and not uploading and self.accepted_us is None:
+            self.client.inbox.clear()
+            self.client.mav.mission_count_send(1, 1, len(self.items), 0)
+            self.next_us = now_us + round(self.every_s * 1e6)
+
+    def react(self, msg: Any, now_us: int) -> None:
+        if msg.target_system != self.client.conn.mav.srcSystem:
+            return
+        if msg.get_type() == "MISSION_ACK":
+            self.acks.append((now_us, msg.type))
+            self.client.inbox.clear()
+        elif msg.get_type() == "MISSION_REQUEST_INT" and self.answers:
+            self.client.send_item(self.items[msg.seq])
+
+
+def contend(bench: Bench, contenders: list[Contender], until: Callable[[], bool], sim_s: float) -> None:
+    """Step the bench with every contender asking and answering, until ``until()`` (fails after ``sim_s``)."""
+
+    def react(msg: Any) -> None:
+        for c in contenders:
+            c.react(msg, bench.now_us)
+
+    start = bench.now_us
+    while not until():
+        assert bench.now_us - start <= sim_s * 1e6, f"not done within {sim_s} s of simulation time"
+        for c in contenders:
+            c.tick(bench.now_us)
+        bench.step(react=react)
+
+
+def test_a_client_re_sending_mission_count_keeps_no_one_out_longer_than_mis_xfer_max(bench: Bench) -> None:
+    """The hostile client restarts its upload every 2 s (each restart would hold it for ever); MIS_XFER_MAX = 60 s bounds it."""
+    hostile = Contender(bench.client(66, 1), research_mission()[:3], 2.0, answers=False)
+    good = Contender(bench.client(245, 190), research_mission(), 1.0, next_us=1_000_000)
+    contend(bench, [hostile, good], lambda: good.accepted_us is not None, 70.0)
+    cut_us = 60_001_000  # MIS_XFER_MAX after the hostile's first MISSION_COUNT (handled in the step at 0 s)
+    assert hostile.acks[0] == (cut_us, d.MAV_MISSION_OPERATION_CANCELLED)
+    refused = [t for t, result in good.acks if result == d.MAV_MISSION_ERROR]
+    assert refused == [k * 1_000_000 + 1000 for k in range(1, 61)]  # every try until the cut: "another transfer ..."
+    assert good.accepted_us is not None and good.accepted_us - cut_us < 1_000_000 + 100_000  # its next try got the turn
+    assert good.accepted_us - refused[0] < 60e6 + 1e6  # kept out no longer than MIS_XFER_MAX and one retry interval
+    assert any("cancelled: it took longer than MIS_XFER_MAX = 60 s" in t for t in bench.texts)
+    assert bench.service.mission.count == len(good.items)
+
+
+def test_clients_refused_during_a_transfer_get_their_turns_in_order() -> None:
+    bench = Bench()
+    bench.service = MissionService(HOME, bench.texts.append, bench.missions.append, bench.current.append,
+                                   params={"MIS_XFER_RETRY": 0.5, "MIS_XFER_TMO": 5.0, "MIS_XFER_MAX": 3.0})  # fmt: skip
+    try:
+        hostile = Contender(bench.client(66, 1), research_mission()[:3], 0.1, answers=False)
+        first = Contender(bench.client(245, 190), research_mission()[:2], 0.25, next_us=1_000_000)
+        second = Contender(bench.client(246, 190), research_mission()[:4], 0.25, next_us=1_100_000)
+        contend(bench, [hostile, first, second], lambda: second.accepted_us is not None, 10.0)
+        cut_us = 3_001_000
+        assert hostile.acks[0] == (cut_us, d.MAV_MISSION_OPERATION_CANCELLED)
+        assert first.accepted_us is not None and cut_us < first.accepted_us < second.accepted_us < cut_us + 500_000
+        meanwhile = [result for t, result in hostile.acks[1:] if t <= second.accepted_us]
+        assert meanwhile and set(meanwhile) == {d.MAV_MISSION_ERROR}  # the hostile queued behind them
+        assert any("system 245 has the next turn" in t for t in bench.texts)
+        assert bench.service.mission.count == 4
+        contend(bench, [hostile], lambda: bench.service.busy, 0.2)  # and then it has its turn again
+    finally:
+        bench.close()
+
+
 def test_a_new_count_from_the_same_client_restarts_its_upload(bench: Bench) -> None:
     items = research_mission()
     client = bench.client()

@@ -183,6 +183,7 @@ _REGISTRY: tuple[Param, ...] = (
     _f("NAV_ACC_RAD", 0.3, 0.1, 100.0, "m", "Default acceptance radius of mission waypoints (3-D distance; PX4 checks horizontal and NAV_MC_ALT_RAD apart)"),
     _f("MIS_XFER_RETRY", 0.5, 0.01, 10.0, "s", "Mission upload: request a missing item again after this long (simulation time; PX4 0.5 s)"),
     _f("MIS_XFER_TMO", 5.0, 0.1, 120.0, "s", "Mission transfer: abort after this long without a message from the client (simulation time; PX4 5 s)"),
+    _f("MIS_XFER_MAX", 60.0, 1.0, 600.0, "s", "Mission transfer: cancel one that lasts longer, its client's restarts included, and give the next client its turn (simulation time)"),
 )
 
 PARAMETERS: Mapping[str, Param] = {p.name: p for p in _REGISTRY}

@@ -1,7 +1,9 @@
 """The MAVLink mission protocol, PX4-style: upload, download, clear, set current.
 
 One transaction at a time per vehicle, whichever link it comes on (PX4 keeps one
-transfer across its MAVLink instances). Mission type MISSION (0) is stored; FENCE and
+transfer across its MAVLink instances), and for at most MIS_XFER_MAX s of simulation
+time from its first message, restarts by the same client included (see *Turns* below).
+Mission type MISSION (0) is stored; FENCE and
 RALLY hold nothing here: their download is an empty list (MISSION_COUNT 0), clearing
 them or uploading an empty list is ACCEPTED, uploading items is answered
 MAV_MISSION_UNSUPPORTED (each MISSION_ACK carries the request's mission type).
@@ -18,7 +20,8 @@ MAV_MISSION_UNSUPPORTED (each MISSION_ACK carries the request's mission type).
   every MIS_XFER_RETRY s of simulation time; after MIS_XFER_TMO s without a message
   from the client the upload is aborted (STATUSTEXT, MISSION_ACK OPERATION_CANCELLED).
   MISSION_COUNT count 0 clears the mission, as PX4. A new MISSION_COUNT from the same
-  client restarts its upload; from another client it is answered MAV_MISSION_ERROR.
+  client restarts its upload; from another client it is answered MAV_MISSION_ERROR and
+  the running transfer goes on, as PX4's ``handle_mission_count`` does.
 - Download: MISSION_REQUEST_LIST -> MISSION_COUNT; MISSION_REQUEST_INT -> MISSION_ITEM_INT
   and MISSION_REQUEST -> MISSION_ITEM (as PX4), any requested seq in range (MAVProxy asks
   for several at once). The items are returned exactly as uploaded (including their
@@ -29,6 +32,15 @@ MAV_MISSION_UNSUPPORTED (each MISSION_ACK carries the request's mission type).
   ``on_set_current(seq)`` and a MISSION_CURRENT echo (also when refused, with the
   unchanged seq, as the message's definition asks). MISSION_WRITE_PARTIAL_LIST ->
   MAV_MISSION_UNSUPPORTED (PX4 does not implement it either).
+
+Turns: a client (link, system, component) refused because another one's transfer runs
+is put in line (at most :data:`MAX_WAITING`). A transfer that lasts MIS_XFER_MAX is
+cancelled (STATUSTEXT, MISSION_ACK OPERATION_CANCELLED to its client; mission unchanged),
+and when any transfer ends, the first client in line has the next turn for MIS_XFER_TMO:
+only it may start one meanwhile (the others are refused with MAV_MISSION_ERROR and queue
+up), then the turn passes on. So a client that keeps re-sending MISSION_COUNT (which
+restarts its own upload and would hold the transfer for ever) cannot keep anyone else out
+for longer than MIS_XFER_MAX plus the other's own retry interval.
 
 Missions live in memory only: they are lost when the process stops.
 
@@ -86,6 +98,8 @@ _XY_UNUSED = frozenset({MavCmd.NAV_RETURN_TO_LAUNCH, MavCmd.DO_CHANGE_SPEED, Mav
 _XY_HERE = frozenset({MavCmd.NAV_LAND, MavCmd.NAV_LOITER_TIME})
 
 Partner = tuple[int, int, int]  # (id of the link, system, component)
+#: Clients remembered in line for a turn (the first comes first once the transfer ends).
+MAX_WAITING = 16
 
 
 @dataclass(frozen=True)
@@ -132,6 +146,7 @@ class _Upload:
     last_recv_us: int
     items: list[MissionItem]
     int_mode: bool = True  # MISSION_REQUEST_INT, else MISSION_REQUEST
+    started_us: int = 0  # the partner's first message of this transfer (restarts keep it): MIS_XFER_MAX counts from here
 
     @property
     def next_seq(self) -> int:
@@ -144,6 +159,7 @@ class _Download:
     partner: Partner
     count: int
     last_recv_us: int
+    started_us: int = 0
 
 
 class MissionService:
@@ -152,9 +168,10 @@ class MissionService:
     ``on_mission`` is called with each newly accepted mission (an empty one after a clear);
     raising ProtocolError there refuses it (MISSION_ACK DENIED, nothing stored).
     ``on_set_current`` gets the seq of a MISSION_SET_CURRENT in range (ProtocolError refuses).
-    ``params`` supplies MIS_XFER_RETRY and MIS_XFER_TMO (read when a transfer starts;
-    default: the registry's defaults). ``status`` gives the MISSION_CURRENT fields of the
-    echo (default: the service's own idea -- the set seq, NOT_STARTED, mode unknown).
+    ``params`` supplies MIS_XFER_RETRY, MIS_XFER_TMO and MIS_XFER_MAX (read as a transfer
+    runs; default, also for any missing: the registry's defaults). ``status`` gives the
+    MISSION_CURRENT fields of the echo (default: the service's own idea -- the set seq,
+    NOT_STARTED, mode unknown).
     """
 
     def __init__(
@@ -177,6 +194,8 @@ class MissionService:
         self._current_seq = 0
         self._now_us = 0
         self._transfer: _Upload | _Download | None = None
+        self._waiting: list[Partner] = []  # refused while another's transfer ran, in order
+        self._turn: tuple[Partner, int] | None = None  # who alone may start a transfer, until when (us)
         self._last_upload: tuple[Partner, int, int] | None = None  # partner, count, result: re-ACK a repeated last item
         self._handlers: dict[str, Callable[[MavlinkLink, Any], None]] = {
             "MISSION_COUNT": self._count,
@@ -209,10 +228,19 @@ class MissionService:
         self._now_us = now_us
         transfer = self._transfer
         if transfer is None:
+            if self._turn is not None and now_us >= self._turn[1]:
+                self._pass_turn()  # its client did not come: the next in line
             return
-        timeout_us, retry_us = self._timing()
+        timeout_us, retry_us, longest_us = self._timing()
+        if now_us - transfer.started_us >= longest_us:
+            self._end_transfer()
+            kind = "upload" if isinstance(transfer, _Upload) else "download"
+            self._notify(f"Mission {kind} by system {transfer.partner[1]} cancelled: it took longer than "
+                         f"MIS_XFER_MAX = {longest_us / _US:g} s; mission unchanged")  # fmt: skip
+            self._send_ack(transfer.link, transfer.partner, _R.OPERATION_CANCELLED, MISSION_TYPE_MISSION)
+            return
         if now_us - transfer.last_recv_us >= timeout_us:
-            self._transfer = None
+            self._end_transfer()
             if isinstance(transfer, _Upload):
                 self._notify(f"Mission upload timed out waiting for item {transfer.next_seq} of {transfer.count}; mission unchanged")
                 self._send_ack(transfer.link, transfer.partner, _R.OPERATION_CANCELLED, MISSION_TYPE_MISSION)
@@ -221,6 +249,35 @@ class MissionService:
             return
         if isinstance(transfer, _Upload) and now_us - transfer.last_sent_us >= retry_us:
             self._send_request(transfer)
+
+    # --- turns -------------------------------------------------------------------------------
+    def _may_start(self, partner: Partner, kind: str) -> bool:
+        """Whether ``partner`` may start a transfer now; if not it is told why (a STATUSTEXT) and put in line."""
+        transfer = self._transfer
+        if transfer is not None and transfer.partner != partner:
+            self._notify(f"Mission {kind} refused: another transfer is in progress")
+        elif transfer is None and self._turn is not None and self._turn[0] != partner:
+            self._notify(f"Mission {kind} refused: system {self._turn[0][1]} has the next turn")
+        else:
+            if transfer is None and self._turn is not None:
+                self._turn = None  # its turn, taken
+            if partner in self._waiting:
+                self._waiting.remove(partner)
+            return True
+        if partner not in self._waiting and len(self._waiting) < MAX_WAITING:
+            self._waiting.append(partner)
+        return False
+
+    def _end_transfer(self) -> None:
+        """The running transfer is over: the first client in line has the next turn."""
+        self._transfer = None
+        self._pass_turn()
+
+    def _pass_turn(self) -> None:
+        self._turn = None
+        if self._waiting:
+            timeout_us = self._timing()[0]
+            self._turn = (self._waiting.pop(0), self._now_us + timeout_us)
 
     # --- upload ------------------------------------------------------------------------------
     def _count(self, link: MavlinkLink, msg: Any) -> None:
@@ -236,27 +293,27 @@ class MissionService:
         if mission_type != MISSION_TYPE_MISSION:
             self._send_ack(link, partner, _R.INVALID, mission_type)
             return
-        transfer = self._transfer
-        if transfer is not None and transfer.partner != partner:
-            self._notify("Mission upload refused: another transfer is in progress")
+        if not self._may_start(partner, "upload"):
             self._send_ack(link, partner, _R.ERROR, mission_type)
             return
+        transfer = self._transfer
         if isinstance(transfer, _Upload):
             transfer.last_recv_us = self._now_us
             if transfer.next_seq == 0 and transfer.count == count:  # our first request was lost
                 self._send_request(transfer)
                 return
             self._notify("Mission upload restarted by the client")
-        if count > MAX_ITEMS:
-            self._transfer = None
+        started_us = self._now_us if transfer is None else transfer.started_us  # a restart does not restart the bound
+        if count > MAX_ITEMS or count == 0:
+            if transfer is not None:
+                self._end_transfer()
+            if count == 0:
+                self._accept(link, partner, EMPTY_MISSION)
+                return
             self._send_ack(link, partner, _R.NO_SPACE, mission_type)
             self._notify(f"Mission refused: {count} items, at most {MAX_ITEMS}")
             return
-        if count == 0:
-            self._transfer = None
-            self._accept(link, partner, EMPTY_MISSION)
-            return
-        self._transfer = _Upload(link, partner, count, self._now_us, self._now_us, [])
+        self._transfer = _Upload(link, partner, count, self._now_us, self._now_us, [], started_us=started_us)
         self._send_request(self._transfer)
 
     def _item(self, link: MavlinkLink, msg: Any) -> None:
@@ -284,7 +341,7 @@ class MissionService:
         if transfer.next_seq < transfer.count:
             self._send_request(transfer)
             return
-        self._transfer = None
+        self._end_transfer()
         try:
             mission = validate_mission(transfer.items, self.home)  # the whole list, once more
         except MissionRejected as exc:
@@ -307,7 +364,7 @@ class MissionService:
         self._send_ack(link, partner, result, MISSION_TYPE_MISSION)
 
     def _reject(self, transfer: _Upload, exc: MissionRejected) -> None:
-        self._transfer = None
+        self._end_transfer()
         self._last_upload = (transfer.partner, transfer.count, exc.result)
         self._notify(f"Mission rejected: {exc}")
         self._send_ack(transfer.link, transfer.partner, exc.result, MISSION_TYPE_MISSION)
@@ -328,11 +385,17 @@ class MissionService:
             self._send_ack(link, partner, _R.INVALID, mission_type)
             return
         transfer = self._transfer
-        if transfer is not None and (isinstance(transfer, _Upload) or transfer.partner != partner):
-            self._notify("Mission download refused: another transfer is in progress")
+        if isinstance(transfer, _Upload) and transfer.partner == partner:
+            self._notify("Mission download refused: your upload is in progress")
+            return
+        if not self._may_start(partner, "download"):
             return
         count = self.mission.count
-        self._transfer = _Download(link, partner, count, self._now_us) if count else None
+        started_us = self._now_us if transfer is None else transfer.started_us  # a restart does not restart the bound
+        if count:
+            self._transfer = _Download(link, partner, count, self._now_us, started_us)
+        elif transfer is not None:
+            self._end_transfer()
         link.mav.mission_count_send(partner[1], partner[2], count, MISSION_TYPE_MISSION)
 
     def _request(self, link: MavlinkLink, msg: Any) -> None:
@@ -349,13 +412,13 @@ class MissionService:
             self._notify(f"Mission request for item {seq} refused: not in the mission (type {mission_type})")
             self._send_ack(link, partner, _R.ERROR if downloading else _R.INVALID_SEQUENCE, mission_type)
             if downloading:
-                self._transfer = None
+                self._end_transfer()
             return
         self._send_item(link, partner, self.mission.items[seq], int_form=msg.get_type() == "MISSION_REQUEST_INT")
         if isinstance(transfer, _Download) and downloading:
             transfer.last_recv_us = self._now_us
             if seq == transfer.count - 1:
-                self._transfer = None  # the closing MISSION_ACK is optional
+                self._end_transfer()  # the closing MISSION_ACK is optional
 
     def _send_item(self, link: MavlinkLink, partner: Partner, item: MissionItem, int_form: bool) -> None:
         seq, frame, command, current, autocontinue, p1, p2, p3, p4, x, y, z, mission_type = item.raw
@@ -376,9 +439,9 @@ class MissionService:
         if transfer is None or transfer.partner != partner:
             return
         if isinstance(transfer, _Download):
-            self._transfer = None  # accepted or not, the client is done
+            self._end_transfer()  # accepted or not, the client is done
         elif int(msg.type) == _R.OPERATION_CANCELLED:
-            self._transfer = None
+            self._end_transfer()
             self._notify("Mission upload cancelled by the client; mission unchanged")
         elif int(msg.type) == _R.UNSUPPORTED:  # the client cannot answer that request kind: try the other (PX4)
             transfer.int_mode = not transfer.int_mode
@@ -398,7 +461,8 @@ class MissionService:
             self._notify("Mission clear refused: an upload is in progress")
             self._send_ack(link, partner, _R.DENIED, mission_type)
             return
-        self._transfer = None
+        if self._transfer is not None:  # a download: the list it reads is going
+            self._end_transfer()
         try:
             self._on_mission(EMPTY_MISSION)
         except ProtocolError as exc:
@@ -436,13 +500,15 @@ class MissionService:
     def _send_ack(self, link: MavlinkLink, partner: Partner, result: int, mission_type: int) -> None:
         link.mav.mission_ack_send(partner[1], partner[2], int(result), mission_type)
 
-    def _timing(self) -> tuple[int, int]:
-        """(timeout, retry interval) in us of simulation time."""
+    def _timing(self) -> tuple[int, int, int]:
+        """(timeout, retry interval, longest transfer) in us of simulation time."""
         values = self._params if self._params is not None else _DEFAULTS
-        return (round(values["MIS_XFER_TMO"] * _US), round(values["MIS_XFER_RETRY"] * _US))
+        timeout, retry, longest = (round((values[name] if name in values else _DEFAULTS[name]) * _US) for name in _TIMING)
+        return timeout, retry, longest
 
 
-_DEFAULTS = {name: PARAMETERS[name].default for name in ("MIS_XFER_TMO", "MIS_XFER_RETRY")}
+_TIMING = ("MIS_XFER_TMO", "MIS_XFER_RETRY", "MIS_XFER_MAX")
+_DEFAULTS = {name: PARAMETERS[name].default for name in _TIMING}
 
 
 def _partner(link: MavlinkLink, msg: Any) -> Partner:
