@@ -40,7 +40,9 @@ and when any transfer ends, the first client in line has the next turn for MIS_X
 only it may start one meanwhile (the others are refused with MAV_MISSION_ERROR and queue
 up), then the turn passes on. So a client that keeps re-sending MISSION_COUNT (which
 restarts its own upload and would hold the transfer for ever) cannot keep anyone else out
-for longer than MIS_XFER_MAX plus the other's own retry interval.
+for longer than MIS_XFER_MAX plus the other's own retry interval. A client in line waits
+at most for the running transfer and MIS_XFER_MAX or MIS_XFER_TMO for each client ahead
+of it (at most MAX_WAITING): many system ids can slow it, none can lock it out.
 
 Missions live in memory only: they are lost when the process stops.
 
