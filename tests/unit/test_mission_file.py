@@ -1,4 +1,4 @@
-"""Mission files (gcs/mission_file.py): errors with their line, conversions checked against the vehicle, round trips.
+"""Mission files (gcs/mission_file/): errors with their line, conversions checked against the vehicle, round trips.
 
 The vehicle's own validator (firmware_sim/core/flight/mission.py) is the judge of every
 MISSION_ITEM_INT produced here: it must accept them and derive the positions, yaws and
