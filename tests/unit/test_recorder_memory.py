@@ -21,7 +21,8 @@ import pytest
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 
-import gcs.record
+import gcs.record.memory
+import gcs.record.recorder
 from gcs.mcap_index import ChunkIndexRecords, compact_chunk_index
 from gcs.record import LINK_LOSS_S, Inbox, Recorder, RecordOptions, release_free_memory
 from gcs.recording import RecordingWriter, read_recording
@@ -154,7 +155,7 @@ def test_a_backlog_of_zenoh_samples_is_held_to_about_a_mebibyte(tmp_path: Path) 
 
 def test_a_stop_waits_for_the_zenoh_span_still_held_upstream(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """With a bounded inbox, a writer that is behind leaves Zenoh samples in zenoh: a stop writes them up to its time."""
-    monkeypatch.setattr(gcs.record, "ZENOH_CATCH_UP_S", 600.0)  # the wall-time safety net, out of the way
+    monkeypatch.setattr(gcs.record.recorder, "ZENOH_CATCH_UP_S", 600.0)  # the wall-time safety net, out of the way
     path = tmp_path / "stop.mcap"
     writer = RecordingWriter(path, path.with_suffix(".tlog"), {"connect": "udpin://127.0.0.1:1"})
     options = RecordOptions(mcap=path, tlog=path.with_suffix(".tlog"), connect="udpin://127.0.0.1:9",
@@ -176,7 +177,7 @@ def test_a_stop_waits_for_the_zenoh_span_still_held_upstream(tmp_path: Path, mon
         for item in zenoh(range(60)):
             inbox.put_zenoh(item)
         inbox.put((0, 1_700_000_000_000_000_000, _received(_d.MAVLink_attitude_message(100, 0, 0, 0, 0, 0, 0))[0]))
-        recorder.reader.heard[7] = gcs.record.time.monotonic()  # the reader just received it
+        recorder.reader.heard[7] = gcs.record.recorder.time.monotonic()  # the reader just received it
         monkeypatch.setattr(inbox, "wait", arrive_while_the_writer_waits)
         recorder.request_stop("SIGINT")
         recorder._catch_up_zenoh()
@@ -243,7 +244,7 @@ def _rss_anon_kib() -> int:
     raise AssertionError("no RssAnon in /proc/self/status")
 
 
-@pytest.mark.skipif(gcs.record._MALLOC_TRIM is None or not Path("/proc/self/status").exists(),
+@pytest.mark.skipif(gcs.record.memory._MALLOC_TRIM is None or not Path("/proc/self/status").exists(),
                     reason="glibc's malloc_trim and /proc are Linux/glibc only")  # fmt: skip
 def test_freed_c_heap_memory_stays_resident_until_it_is_released() -> None:
     blocks = [bytes(4000) + bytes([i % 256]) for i in range(4000)]  # 16 MB from malloc (> 512 B: not pymalloc)
@@ -266,7 +267,7 @@ class _CountingWriter:
 
 def test_every_recorder_flush_releases_free_memory(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     releases: list[bool] = []
-    monkeypatch.setattr(gcs.record, "release_free_memory", lambda: releases.append(True) or True)
+    monkeypatch.setattr(gcs.record.recorder, "release_free_memory", lambda: releases.append(True) or True)
     options = RecordOptions(mcap=tmp_path / "r.mcap", tlog=tmp_path / "r.tlog", connect="udpin://127.0.0.1:9",
                             pymavlink_url="udpin:127.0.0.1:9", timeout_s=1.0)  # fmt: skip
     writer = _CountingWriter()
