@@ -1,4 +1,4 @@
-"""The monitor's pure state model (gcs/monitor_state.py) and its view, fed with real MAVLink 2 frames and Zenoh payloads.
+"""The monitor's pure state model (gcs/monitor_state/) and its view, fed with real MAVLink 2 frames and Zenoh payloads.
 
 MAVLink messages are encoded with the project's dialect, packed with a sequence
 number and parsed back, as they arrive from a socket; a fake vehicle emits them
