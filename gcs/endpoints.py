@@ -24,8 +24,10 @@ import contextlib
 import re
 from collections.abc import Iterator
 from dataclasses import dataclass
+from typing import Any
 
 from uavm_sitl.contracts.errors import UavmError
+from uavm_sitl.contracts.protocol.enums import MavAutopilot, MavType
 from uavm_sitl.transport.ports import zenoh_endpoint
 
 DEFAULT_CONNECT = "udpin://0.0.0.0:14540"
@@ -42,6 +44,11 @@ class Endpoint:
     host: str  # or the device path for serial
     port: int  # or the baud rate for serial (0: the device's default)
     via: Endpoint | None = None  # the signing relay's client side, while one stands in between
+
+    @property
+    def sends_first(self) -> bool:
+        """``udpout://`` and ``tcpout://``: the vehicle learns where to answer only from what this client sends."""
+        return self.scheme in ("udpout", "tcpout")
 
     @property
     def mavsdk_url(self) -> str:
@@ -109,3 +116,16 @@ def vehicle_zenoh_endpoint(system_id: int, override: str | None = None) -> str:
     if not 1 <= system_id <= 255:
         raise UavmError(f"system id {system_id} out of range 1..255")
     return zenoh_endpoint(system_id - 1)
+
+
+#: Wall seconds between two keepalive heartbeats of a passive client on a link it opens (udpout://, tcpout://).
+KEEPALIVE_S = 1.0
+
+
+def send_keepalive(conn: Any) -> None:
+    """One HEARTBEAT of type GENERIC on a pymavlink connection, so the vehicle learns where to answer.
+
+    Never type GCS: a GCS heartbeat would arm the vehicle's GCS-link-loss failsafe for when a
+    passive client (monitor, recorder) quits. OSError (the vehicle not there yet) is the caller's.
+    """
+    conn.mav.heartbeat_send(MavType.GENERIC, MavAutopilot.INVALID, 0, 0, 0)

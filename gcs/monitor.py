@@ -58,7 +58,7 @@ from typing import Any, Self, TextIO
 from rich.console import Console
 from rich.live import Live
 
-from gcs.endpoints import Endpoint, parse_connect, vehicle_zenoh_endpoint
+from gcs.endpoints import KEEPALIVE_S, Endpoint, parse_connect, send_keepalive, vehicle_zenoh_endpoint
 from gcs.errors import NoVehicle
 from gcs.monitor_state import (
     MonitorState,
@@ -69,7 +69,6 @@ from gcs.monitor_state import (
 )
 from gcs.monitor_view import render
 from uavm_sitl.contracts.errors import ProtocolError, UavmError
-from uavm_sitl.contracts.protocol.enums import MavAutopilot, MavType
 from uavm_sitl.contracts.protocol.zenoh_schema import Kind, key_of
 
 DEFAULT_REFRESH_HZ = 5.0
@@ -151,7 +150,7 @@ class MavlinkFeed:
         except OSError as exc:
             raise NoVehicle(f"--connect {endpoint.mavsdk_url}: {exc.strerror or exc}") from None
         self._fd: int | None = getattr(self.conn, "fd", None)
-        self._outbound = endpoint.scheme in ("udpout", "tcpout")
+        self._outbound = endpoint.sends_first
         self._last_heartbeat = -math.inf
 
     def read(self, wait_s: float, sink: Callable[[Any], None]) -> int:
@@ -174,11 +173,11 @@ class MavlinkFeed:
 
     def keepalive(self, now_s: float) -> None:
         """On outbound links, a GENERIC heartbeat once per wall second (the vehicle answers its sender)."""
-        if not self._outbound or now_s - self._last_heartbeat < 1.0:
+        if not self._outbound or now_s - self._last_heartbeat < KEEPALIVE_S:
             return
         self._last_heartbeat = now_s
         try:
-            self.conn.mav.heartbeat_send(MavType.GENERIC, MavAutopilot.INVALID, 0, 0, 0)
+            send_keepalive(self.conn)
         except OSError:
             pass  # the vehicle is not there (yet): the view says so
 

@@ -6,7 +6,10 @@
 the GCS link, where a recorder leaves the API link to MAVSDK) with the project's
 MAVLink dialect, so ``UAVM_*`` messages decode. It is passive: it sends nothing
 unless ``--rate`` asks the vehicle for a message rate (MAV_CMD_SET_MESSAGE_INTERVAL,
-sent again after each vehicle restart). The first HEARTBEAT of an autopilot gives the
+sent again after each vehicle restart), and on a link it opens (``udpout://``,
+``tcpout://``) a HEARTBEAT of type GENERIC once per wall second, as ``monitor`` does, so
+that the vehicle learns where to send (never type GCS: that would arm the vehicle's
+GCS-link-loss failsafe for when the recorder quits). The first HEARTBEAT of an autopilot gives the
 vehicle's system id, and with it its Zenoh endpoint (``--zenoh`` overrides it), where
 the recorder subscribes to ``uavm/<sysid>/**``. What goes where: :mod:`gcs.recording`.
 

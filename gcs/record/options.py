@@ -41,6 +41,7 @@ class RecordOptions:
     rates: dict[int, float] = field(default_factory=dict)  # message id -> Hz
     flush_s: float = DEFAULT_FLUSH_S
     json: bool = False
+    sends_first: bool = False  # udpout://, tcpout://: a keepalive heartbeat tells the vehicle where to send
 
 
 def output_paths(out: Path, force: bool) -> tuple[Path, Path]:
@@ -85,6 +86,7 @@ def options_from_args(args: argparse.Namespace, dialect: Any) -> RecordOptions:
         tlog=tlog,
         connect=endpoint.mavsdk_url,
         pymavlink_url=endpoint.pymavlink_url,
+        sends_first=endpoint.sends_first,
         timeout_s=args.timeout,
         zenoh=args.zenoh,
         zenoh_credentials=getattr(args, "zenoh_auth", None),

@@ -53,7 +53,7 @@ class Recorder:
     def __init__(self, options: RecordOptions, conn: Any, writer: RecordingWriter, out: Callable[[str], None]) -> None:
         self.options, self.conn, self.writer, self.say = options, conn, writer, out
         self.inbox = Inbox()
-        self.reader = MavlinkReader(conn, self.inbox)
+        self.reader = MavlinkReader(conn, self.inbox, keepalive=options.sends_first)
         self.zenoh = ZenohFeed(self.inbox, options.zenoh_credentials)
         self.timeline = Timeline()
         self.clock = MavlinkClock()

@@ -469,3 +469,16 @@ def test_no_vehicle_is_exit_2_and_leaves_no_file(tmp_path: Path) -> None:
     assert result.returncode == 2
     assert result.stderr.strip().splitlines() == [f"uavm-gcs: error: no vehicle heartbeat on udpin://127.0.0.1:{port} within 0.5 s"]
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_recorder_on_udpout_tells_the_vehicle_where_to_send(recorders: list[Recorder], tmp_path: Path) -> None:
+    """On a link it opens, the recorder's keepalive heartbeat is what makes the vehicle answer it (it sent nothing)."""
+    with testing.running_vehicle(speed="5") as vehicle:
+        link = ["--connect", f"udpout://127.0.0.1:{vehicle.layout.gcs_local}", "--zenoh", vehicle.zenoh_endpoint]
+        rec = Recorder(link, tmp_path / "out.mcap", "--duration", "2", "--json", "--timeout", "15")
+        recorders.append(rec)
+        assert rec.wait() == 0, rec.err()
+        summary = json.loads("\n".join(rec.lines[rec.lines.index("{") :]))
+        assert summary["sim_time_s"] >= 2.0
+        recording = read_recording(tmp_path / "out.mcap")
+        assert recording.topic("/mavlink/HEARTBEAT") and recording.topic(f"uavm/{vehicle.system_id}/passivity")
