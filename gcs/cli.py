@@ -1,10 +1,12 @@
 """``uavm-gcs``: the ground client of UAV-M SITL, on the command line.
 
-Every command takes ``--connect URL`` (default the API link of instance 0,
-``udpin://0.0.0.0:14540``; :mod:`gcs.endpoints`), ``--timeout S`` (wall seconds to
-find the vehicle) and, where its output is data, ``--json``. Each command lives in
-its own module, which adds its sub-parser in ``register(subparsers, common)`` and
-runs as ``args.run(args) -> exit code``:
+Every command takes the common options (:func:`common_options`): ``--connect URL``
+(default the API link of instance 0, ``udpin://0.0.0.0:14540``; :mod:`gcs.endpoints`),
+``--timeout S`` (wall seconds to find the vehicle), ``--zenoh``, ``--zenoh-auth``,
+``--signing-key``, before or after the command's name (:data:`COMMON_HELP`); and, where its
+output is data, ``--json``. Each command lives in its own module, which adds its sub-parser in
+``register(subparsers, common)`` (``common``: the parent parser of the common options, without
+defaults) and runs as ``args.run(args) -> exit code``:
 
 - :mod:`gcs.commands` -- status, arm, disarm, takeoff, land, hold, rtl, goto, ee, params, mission
 - :mod:`gcs.monitor` -- monitor (live terminal view of MAVLink and Zenoh)
@@ -42,9 +44,21 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
 
 
-def common_options() -> argparse.ArgumentParser:
-    """The options every command takes (a parent parser)."""
-    common = argparse.ArgumentParser(add_help=False)
+COMMON_HELP = (
+    "These options go before or after COMMAND (and ACTION); given more than once, the last one wins,"
+    " so a value after COMMAND wins over one before it."
+)
+
+
+def common_options(*, defaults: bool = True) -> argparse.ArgumentParser:
+    """The options every command takes (a parent parser).
+
+    ``uavm-gcs`` itself takes them with their defaults; every command's sub-parser takes them with
+    ``defaults=False`` (argparse.SUPPRESS): there an option sets its value only when given, and the
+    sub-parser's values are copied over the top-level ones, so the last one given wins.
+    """
+    parent = argparse.ArgumentParser(add_help=False)
+    common = parent.add_argument_group("common options", COMMON_HELP)
     common.add_argument("--connect", default=DEFAULT_CONNECT, metavar="URL",
                         help=f"vehicle connection (default {DEFAULT_CONNECT}, the API link of instance 0)")
     common.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT_S, metavar="S",
@@ -60,13 +74,17 @@ def common_options() -> argparse.ArgumentParser:
                         help="sign every MAVLink frame sent (MAVLink 2 signing) with the key in FILE (64 hex digits or"
                              " a passphrase, as firmware-sim --signing-key) and accept only frames signed with it")  # fmt: skip
     # --- end signing ---
-    return common
+    if not defaults:
+        for action in parent._actions:
+            action.default = argparse.SUPPRESS
+    return parent
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="uavm-gcs", description="Ground client of UAV-M SITL: commands, missions, monitor, recording.")
+    parser = _Parser(prog="uavm-gcs", description="Ground client of UAV-M SITL: commands, missions, monitor, recording.",
+                     parents=[common_options()])  # fmt: skip
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
-    common = common_options()
+    common = common_options(defaults=False)
     for name in COMMAND_MODULES:
         importlib.import_module(name).register(sub, common)
     return parser

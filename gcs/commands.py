@@ -140,7 +140,7 @@ def register(subparsers: Any, common: argparse.ArgumentParser) -> None:
 
 def _register_params(add: Any, common: argparse.ArgumentParser) -> None:
     params = "gcs.commands_params"
-    top = add("params", help="parameters over the parameter protocol (list, get, set, save, load)",
+    top = add("params", parents=[common], help="parameters over the parameter protocol (list, get, set, save, load)",
               description="The vehicle's parameters with units, bounds and docs from the registry (uavm_sitl/contracts/params.py).")  # fmt: skip
     sub = top.add_subparsers(dest="params_command", required=True, metavar="ACTION")
     p = sub.add_parser("list", parents=[common], help="every parameter (or those matching --filter)")
@@ -173,7 +173,7 @@ def _register_params(add: Any, common: argparse.ArgumentParser) -> None:
 
 def _register_mission(add: Any, common: argparse.ArgumentParser) -> None:
     mission = "gcs.commands_mission"
-    top = add("mission", help="mission files: upload, download, run (gcs/missions/README.md)",
+    top = add("mission", parents=[common], help="mission files: upload, download, run (gcs/missions/README.md)",
               description="Mission files (YAML; gcs/missions/README.md) are validated completely before anything is sent.")  # fmt: skip
     sub = top.add_subparsers(dest="mission_command", required=True, metavar="ACTION")
     p = sub.add_parser("upload", parents=[common], help="validate and upload a mission file",
