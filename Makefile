@@ -2,13 +2,18 @@
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
+# Every wheel the project needs, fetched once: the venv installs from them, and so does
+# tests/packaging/test_install.py (a fresh venv, `pip install .` offline).
+WHEELS := $(VENV)/wheels
 
 .PHONY: setup demo test test-long bench clean
 
 $(BIN)/uavm-sitl: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[test]'
+	$(BIN)/pip wheel --quiet --wheel-dir $(WHEELS) '.[test]' 'setuptools>=77'
+	rm -rf build $(WHEELS)/uavm_sitl-*.whl  # the project itself installs editable
+	$(BIN)/pip install --quiet --no-index --find-links $(WHEELS) -e '.[test]'
 	touch $@
 
 setup: $(BIN)/uavm-sitl
@@ -27,4 +32,4 @@ bench: setup
 	$(BIN)/uavm-sitl bench
 
 clean:
-	rm -rf $(VENV) runs .pytest_cache
+	rm -rf $(VENV) runs .pytest_cache build
