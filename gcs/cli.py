@@ -81,8 +81,8 @@ def common_options(*, defaults: bool = True) -> argparse.ArgumentParser:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="uavm-gcs", description="Ground client of UAV-M SITL: commands, missions, monitor, recording.",
-                     parents=[common_options()])  # fmt: skip
+    description = "Ground client of UAV-M SITL: commands, missions, monitor, recording."
+    parser = _Parser(prog="uavm-gcs", description=description, parents=[common_options()])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
     common = common_options(defaults=False)
     for name in COMMAND_MODULES:

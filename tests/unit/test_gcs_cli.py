@@ -62,6 +62,7 @@ def test_status_uses_the_connect_given_before_or_after(before: bool) -> None:
     url = f"udpin://127.0.0.1:{_free_udp_port()}"
     common = ["--connect", url, "--timeout", "0.5"]
     argv = [*common, "status"] if before else ["status", *common]
-    out = subprocess.run([sys.executable, "-m", "gcs.cli", *argv], capture_output=True, text=True, timeout=120)
+    out = subprocess.run([sys.executable, "-m", "gcs.cli", *argv], capture_output=True, text=True, timeout=120,
+                         check=False)  # fmt: skip
     assert out.returncode == 2, out.stderr
     assert out.stderr.strip() == f"uavm-gcs: error: no vehicle at {url} within 0.5 s"

@@ -84,7 +84,7 @@ def layer_of(module: str) -> str | None:
 
 
 def _is_project(module: str) -> bool:
-    return module.split(".")[0] in PACKAGES
+    return module.partition(".")[0] in PACKAGES
 
 
 def _resolve_relative(module: str | None, level: int, package: str) -> str:
