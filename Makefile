@@ -2,13 +2,18 @@
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
+# Every wheel the project needs, fetched once: the venv installs from them, and so does
+# tests/packaging/test_install.py (a fresh venv, `pip install .` offline).
+WHEELS := $(VENV)/wheels
 
 .PHONY: setup demo test test-long bench clean
 
 $(BIN)/uavm-sitl: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[test]'
+	$(BIN)/pip wheel --quiet --wheel-dir $(WHEELS) '.[test]' 'setuptools>=77'
+	rm -rf build $(WHEELS)/uavm_sitl-*.whl  # the project itself installs editable
+	$(BIN)/pip install --quiet --no-index --find-links $(WHEELS) -e '.[test]'
 	touch $@
 
 setup: $(BIN)/uavm-sitl
@@ -17,6 +22,8 @@ demo: setup
 	$(BIN)/uavm-sitl demo
 
 test: setup
+# lint: enabled once the tree is clean
+#	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q
 
 # The long campaigns (pytest -m long): the 100,000-frame fuzz and the one-hour soak.
@@ -27,4 +34,4 @@ bench: setup
 	$(BIN)/uavm-sitl bench
 
 clean:
-	rm -rf $(VENV) runs .pytest_cache
+	rm -rf $(VENV) runs .pytest_cache build
