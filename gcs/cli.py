@@ -10,7 +10,7 @@ defaults) and runs as ``args.run(args) -> exit code``:
 
 - :mod:`gcs.commands` -- status, arm, disarm, takeoff, land, hold, rtl, goto, ee, params, mission
 - :mod:`gcs.monitor` -- monitor (live terminal view of MAVLink and Zenoh)
-- :mod:`gcs.record` -- record (tlog + MCAP), report (figures and metrics from a recording)
+- :mod:`gcs.record` -- record (tlog + MCAP); ``report`` points to ``uavm-sitl report``
 
 Exit codes: 0 done; 1 the vehicle failed what it was asked (a mission that did
 not finish, a set-point not reached in time); 2 a usage error, no vehicle within

@@ -2,7 +2,7 @@
 
 No sockets, no clock, no MAVSDK: :mod:`gcs.commands_flight`, :mod:`gcs.commands_params`,
 :mod:`gcs.commands_mission` and :mod:`gcs.commands_status` feed these with what the
-vehicle sends and act on the answers. Frames (DESIGN.md): the simulator is ENU/FLU, MAVLink
+vehicle sends and act on the answers. Frames (docs/architecture.md): the simulator is ENU/FLU, MAVLink
 NED/FRD; UAV positions are metres relative to home, end-effector poses are in the fuselage
 frame {f} (FLU).
 

@@ -28,7 +28,7 @@ Interface
   :mod:`uavm_sitl.contracts.protocol.mission_items`: ``==`` compares values, its ``same_on_the_wire``
   the float32 wire encoding), :class:`MavCmd`, :class:`MavFrame`.
 
-Frames (DESIGN.md): the simulator is ENU/FLU inside, MAVLink NED/FRD. UAV positions go
+Frames (docs/architecture.md): the simulator is ENU/FLU inside, MAVLink NED/FRD. UAV positions go
 out in MAV_FRAME_LOCAL_NED (origin home, x north / y east in m * 1e4, z down in m), as
 the vehicle's ``firmware_sim/core/flight/mission.py`` documents: exact to 0.1 mm, no geodesy,
 and the GCS needs not know the vehicle's ``--home``. ``position_frame="global_relative_alt_int"``

@@ -47,7 +47,7 @@ zenoh subscriber costs 0.16); files grow by about 15 MB (MCAP) and 0.8 MB (tlog)
 simulated minute. The vehicle's Zenoh publishers block rather than drop, so a
 recorder that cannot keep up slows the simulation down instead of losing samples.
 Memory is bounded over a long recording (about 100 MiB resident; +0.7 to +5.7 % over
-one-hour soaks at ``--speed max``, see the README): at most
+one-hour soaks at ``--speed max``, see docs/reliability.md): at most
 :data:`INBOX_LIMIT` items wait for the writer (:class:`Inbox`), the MCAP summary's
 chunk index grows by ~1 MiB per simulated hour at ``--speed max``
 (:mod:`gcs.mcap_index`), and the C heap freed by the writer and the link threads

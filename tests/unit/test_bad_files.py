@@ -1,6 +1,6 @@
 """Every file the project reads from a user, fed bad content: one line naming the file (and the line), exit 2.
 
-The files (inventory in /work/helpers/out/files-failsafe-readme.md):
+The files:
 
 ========================  =========================================  ===================================
 command                   file                                       reader

@@ -4,7 +4,7 @@ A scenario is an environment, a duration and a list of set-point changes
 (piecewise constant, like the paper's step commands). Positions are in {g}
 (ENU, m); end-effector poses x_e in the fuselage frame {f} (m, rad).
 The set-points are the paper's, exactly; the durations are ours, long enough
-for the claims to show (README, "The paper's claims").
+for the claims to show (docs/paper-claims.md).
 """
 
 from __future__ import annotations

@@ -18,7 +18,7 @@ spring-energy jumps), which is exact for the spring part. This is the same
 accounting the paper uses for the compliance port, whose "initially stored
 energy" (12.125 J) is the spring energy at the set-point step.
 
-Which effort is observed is the PO_OBS_GRAV choice (README, "Reading the paper"):
+Which effort is observed is the PO_OBS_GRAV choice (docs/paper-claims.md, "Reading the paper"):
 the caller passes the effort with or without the gravity compensation g_t,z / g_r;
 the damping is always applied to the command actually sent.
 

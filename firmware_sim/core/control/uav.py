@@ -9,7 +9,7 @@
 
 The PC terms of eqs. (15)-(16) are added by :mod:`firmware_sim.core.control.passivity`.
 
-Choices the paper leaves open (README, "Reading the paper"):
+Choices the paper leaves open (docs/paper-claims.md, "Reading the paper"):
 
 - ``s`` (UAV_DQ_SIGN) defaults to -1. Only then is eq. (17) consistent with eq. (18):
   with w_f = w_f^ref, d/dt(w~_f) = -D (D_w w~_f - M_tr^T v~_f), a stable filter, so

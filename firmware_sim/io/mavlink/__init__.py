@@ -4,7 +4,6 @@ One concept per module; :mod:`firmware_sim.io.node` wires them together.
 
 - :mod:`.clock`          simulation clock (the one clock) and wall-time pacing (``--speed``)
 - :mod:`.link`           one UDP MAVLink link: bound local port, learned peer, capped non-blocking input
-- :mod:`.home`           the geodetic home and local ENU <-> WGS-84 (flat earth)
 - :mod:`.offboard`       SET_POSITION_TARGET_LOCAL_NED decoded into an offboard set-point
 - :mod:`.mission_service` the mission protocol (upload, download, clear, set current)
 - :mod:`.messages`       telemetry messages built from the vehicle state (NED/FRD at the edge)

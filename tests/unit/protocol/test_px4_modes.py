@@ -20,7 +20,7 @@ from uavm_sitl.contracts.protocol.px4_modes import (
     mode_from_main_sub,
 )
 
-# The values MAVSDK 4.1.0 decodes (shared/notes/mavsdk-4-interop.md).
+# The values MAVSDK 4.1.0 decodes (measured against MAVSDK-Python 4.1.0, tests/sitl/test_mavsdk.py).
 OBSERVED = {
     "POSCTL": 196608,
     "OFFBOARD": 393216,

@@ -16,7 +16,7 @@
   (COMMAND_LONG, MISSION_ITEM_INT), so values stay below 65536. test_ids.py checks
   every enum entry defined here against the same-named enums of the bundled dialects.
 
-  Frames (README, DESIGN.md):
+  Frames (docs/architecture.md):
     {f}  fuselage frame at the UAV's CoM, FLU (x forward, y left, z up). This is
          the paper's frame and NOT the FRD body frame of other MAVLink messages:
          end-effector poses stay in the frame the compliance controller uses.

@@ -3,7 +3,7 @@
 No zenoh import here: the vehicle's publisher (:mod:`firmware_sim.io.zenoh_publisher`)
 encodes with :class:`PayloadBuffer`, clients (:mod:`uavm_sitl.transport.zenoh_client`)
 decode with :func:`decode`, and both are unit-tested without a network.
-The schema below is written in Markdown so that it can go into the README as is.
+The schema below is written in Markdown so that it can go into docs/zenoh.md as is.
 
 ### Key expressions
 
