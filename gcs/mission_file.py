@@ -55,6 +55,7 @@ import yaml
 
 from uavm_sitl.contracts import limits
 from uavm_sitl.contracts.errors import ParameterError, UavmError
+from uavm_sitl.contracts.files import MAX_NESTING, MAX_YAML_VALUES, MISSION_FILE_BYTES, FileLimitError, LimitedLoader, read_capped
 from uavm_sitl.contracts.limits import EE_MAX_PITCH, EE_MAX_ROLL_YAW, MAX_HORIZONTAL_M, MAX_UP_M
 from uavm_sitl.contracts.params import PARAMETERS, settable_in_flight
 from uavm_sitl.contracts.protocol.mission_items import (
@@ -79,9 +80,8 @@ SpeedValue = float | Literal["default", "keep"]
 PathPart = str | int
 DocPath = tuple[PathPart, ...]
 
-_MAX_FILE_BYTES = 1 << 20
-_MAX_NODES = 200_000  # YAML nodes after alias expansion (a "billion laughs" file stops here)
-_MAX_DEPTH = 32
+_MAX_NODES = MAX_YAML_VALUES  # after alias expansion: LimitedLoader stops a bomb first, this a recursive alias
+_MAX_DEPTH = MAX_NESTING
 
 
 # --- errors --------------------------------------------------------------------------------
@@ -889,7 +889,7 @@ class _Composer:
 
 def _compose(text: str, file: str) -> _Document:
     try:
-        loader = yaml.SafeLoader(text)
+        loader = LimitedLoader(text)
     except yaml.reader.ReaderError as exc:
         line = text.count("\n", 0, exc.position) + 1
         raise MissionFileError(file, line, f"character {exc.character:#06x} is not allowed in a YAML file") from None
@@ -903,6 +903,8 @@ def _compose(text: str, file: str) -> _Document:
         return _Document(data, composer.lines)
     except yaml.MarkedYAMLError as exc:
         raise _syntax_error(exc, file, text) from None
+    except FileLimitError as exc:
+        raise MissionFileError(file, exc.line, exc.reason) from None
     finally:
         loader.dispose()
 
@@ -1083,11 +1085,11 @@ def load_mission(path: str | Path) -> MissionPlan:
     """The validated plan of the mission file at ``path``; MissionFileError (file, line, reason) for any fault."""
     file = str(path)
     try:
-        raw = Path(path).read_bytes()
+        raw = read_capped(path, MISSION_FILE_BYTES, "a mission file")
     except OSError as exc:
         raise MissionFileError(file, None, f"cannot read the file: {exc.strerror or exc}") from None
-    if len(raw) > _MAX_FILE_BYTES:
-        raise MissionFileError(file, None, f"{len(raw)} bytes: a mission file has at most {_MAX_FILE_BYTES} bytes")
+    except FileLimitError as exc:
+        raise MissionFileError(file, None, exc.reason) from None
     try:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:

@@ -84,6 +84,7 @@ from typing import IO, Any, NamedTuple
 from gcs.json_values import finite_json
 from gcs.mcap_index import compact_chunk_index
 from uavm_sitl.contracts.errors import UavmError
+from uavm_sitl.contracts.files import FileLimitError, load_json
 from uavm_sitl.contracts.protocol.zenoh_schema import (
     CommandWrenchSample,
     Kind,
@@ -553,7 +554,7 @@ class Recording:
         for log_time, publish_time, data in self.raw.get(name, []):
             info = self.run_of(log_time)
             if run is None or info.run == run:
-                yield RecordedMessage(log_time, publish_time, info.run, (log_time - info.offset_ns) * 1e-9, json.loads(data))
+                yield RecordedMessage(log_time, publish_time, info.run, (log_time - info.offset_ns) * 1e-9, _payload(data))
 
     def topic(self, name: str, run: int | None = None) -> list[RecordedMessage]:
         """:meth:`iter_topic` as a list."""
@@ -565,10 +566,18 @@ class Recording:
         return {k: _loads_or_text(v) for k, v in entries[-1].items()} if entries else None
 
 
+def _payload(data: bytes) -> Any:
+    """A message's JSON; a payload nested too deeply is a ValueError like any other that is not what record writes."""
+    try:
+        return load_json(data)
+    except FileLimitError as exc:
+        raise ValueError(f"JSON {exc.reason}") from None
+
+
 def _loads_or_text(value: str) -> Any:
     try:
-        return json.loads(value)
-    except ValueError:
+        return load_json(value)
+    except ValueError:  # also nested deeper than MAX_NESTING
         return value
 
 

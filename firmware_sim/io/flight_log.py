@@ -30,6 +30,14 @@ from pathlib import Path
 from typing import IO, Any
 
 from uavm_sitl.contracts.errors import UavmError
+from uavm_sitl.contracts.files import (
+    INPUT_LINE_BYTES,
+    INPUTS_FILE_BYTES,
+    RUN_FILE_BYTES,
+    FileLimitError,
+    load_json,
+    read_text_capped,
+)
 from uavm_sitl.contracts.params import ParamSet
 
 #: The state is logged every this many control steps (10 ms at the default dT).
@@ -107,12 +115,14 @@ def read_inputs(directory: Path) -> Iterator[LoggedInput]:
     end with a newline (a last line without one was cut short while it was written).
     """
     path = directory / INPUTS_FILE
-    text = _read_text(path)
+    text = _read_text(path, INPUTS_FILE_BYTES, "a log's inputs.jsonl")
     lines = text.split("\n")
     if lines[-1]:
         raise UavmError(f"{path}:{len(lines)}: the last line has no newline: the file is cut short")
     last_step = -1
     for number, line in enumerate(lines[:-1], start=1):
+        if len(line) > INPUT_LINE_BYTES:  # hex and ASCII: characters are bytes
+            raise UavmError(f"{path}:{number}: {len(line)} characters: a logged input has at most {INPUT_LINE_BYTES}")
         entry = _input_of(line, path, number)
         if entry.step < last_step:
             raise UavmError(f"{path}:{number}: steps go backwards ({entry.step} after {last_step})")
@@ -150,7 +160,9 @@ def _json_object(text: str, path: Path, line: int | None = None) -> dict[str, An
         return out
 
     try:
-        item = json.loads(text, object_pairs_hook=no_duplicates)
+        item = load_json(text, object_pairs_hook=no_duplicates)
+    except FileLimitError as exc:
+        raise UavmError(f"{path}:{exc.line if line is None else line}: not JSON: {exc.reason}") from None
     except _DuplicateKey as exc:
         raise UavmError(f"{where}: the key {exc.args[0]!r} appears twice") from None
     except json.JSONDecodeError as exc:
@@ -169,17 +181,15 @@ class _DuplicateKey(ValueError):
     pass
 
 
-def _read_text(path: Path) -> str:
-    """The UTF-8 text of a log file; UavmError naming the file (and the line of a byte that is not UTF-8)."""
+def _read_text(path: Path, limit: int, what: str) -> str:
+    """The UTF-8 text of a log file of at most ``limit`` bytes; UavmError naming the file (and the line of a byte
+    that is not UTF-8)."""
     try:
-        raw = path.read_bytes()
+        return read_text_capped(path, limit, what)
     except OSError as exc:
         raise UavmError(f"{path}: {exc.strerror or exc}") from None
-    try:
-        return raw.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        line = raw.count(b"\n", 0, exc.start) + 1
-        raise UavmError(f"{path}:{line}: not UTF-8 text (byte 0x{raw[exc.start]:02x})") from None
+    except FileLimitError as exc:
+        raise UavmError(f"{path}{'' if exc.line is None else f':{exc.line}'}: {exc.reason}") from None
 
 
 def read_state(directory: Path) -> tuple[dict[str, Any], list[tuple[float, ...]]]:
@@ -204,7 +214,7 @@ def read_run(directory: Path) -> dict[str, Any]:
     from uavm_sitl.contracts.geodesy import parse_home
 
     path = directory / RUN_FILE
-    run = _json_object(_read_text(path), path)
+    run = _json_object(_read_text(path, RUN_FILE_BYTES, "a log's run.json"), path)
     unknown = sorted(set(run) - _RUN_KEYS)
     if unknown:
         raise UavmError(f"{path}: unknown key {unknown[0]!r}; allowed: {', '.join(sorted(_RUN_KEYS))}")

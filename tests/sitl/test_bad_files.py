@@ -1,6 +1,7 @@
 """Bad files given to ``uavm-gcs params load`` and ``mission upload`` / ``run`` send nothing to a running vehicle.
 
-One vehicle (``--log``, 10x); each bad file is given to ``uavm-gcs`` on the vehicle's
+One vehicle (``--log``, 10x); each bad file (hostile ones too: 1,000 ``[``, a mapping nested
+1,000 deep, 10 MB) is given to ``uavm-gcs`` on the vehicle's
 API link (in-process ``main``, the CLI edge; tests/sitl/test_gcs_commands.py runs bad
 files through real ``python -m gcs.cli`` processes too): exit 2, one line naming the file
 and the line, no traceback. The proof that nothing was sent is the vehicle's own input log: up to the
@@ -14,6 +15,7 @@ from __future__ import annotations
 
 import signal
 import subprocess
+import time
 from pathlib import Path
 
 import pytest
@@ -30,11 +32,16 @@ pytest.importorskip("mavsdk", minversion="4.1")
 M = mavutil.mavlink
 PROTOCOL_PREFIXES = ("PARAM_", "MISSION_")
 
+NESTED = ":1: nested more than 32 levels deep"
+HUGE = b"".join(f"x{n}: 1\n".encode() for n in range(1000)) * 1500  # 10 MB of unknown names (issue 11)
 BAD_PARAMS = {
     "cut.yaml": (b"UAV_DZ: 250\nEE_KP", ":2: not valid YAML"),
     "tag.yaml": (b"UAV_DZ: 250\nEE_KP_T: !!float lots\n", ":2: EE_KP_T: could not convert"),
     "dup.yaml": (b"UAV_DZ: 250\nUAV_DZ: 260\n", ":2: UAV_DZ appears twice"),
     "garbage.yaml": (bytes(range(256)), ":2: not UTF-8 text"),
+    "brackets.yaml": (b"[" * 1000, NESTED),
+    "deep.yaml": (b"{a: " * 1000 + b"1" + b"}" * 1000, NESTED),
+    "huge.yaml": (HUGE, f": {len(HUGE)} bytes: a parameter file has at most 65536 bytes"),
 }
 GOOD_PARAMS = b"UAV_DZ: 260\n"
 GOOD_MISSION = b"version: 1\nitems:\n  - waypoint: {x: 0.5, y: 0, z: 3}\n  - hold: {s: 1}\n"
@@ -43,15 +50,21 @@ BAD_MISSIONS = {
     "unknown.yaml": (GOOD_MISSION.replace(b"hold: {s: 1}", b"hold: {secs: 1}"), ":4: items[1].hold"),
     "type.yaml": (GOOD_MISSION.replace(b"x: 0.5", b"x: east"), ":3: items[0].waypoint.x"),
     "empty.yaml": (b"", ": the file is empty"),
+    "brackets.yaml": (b"[" * 1000, NESTED),
+    "deep.yaml": (b"{a: " * 1000 + b"1" + b"}" * 1000, NESTED),
+    "huge.yaml": (HUGE, f": {len(HUGE)} bytes: a mission file has at most 1048576 bytes"),
 }
+HOSTILE = frozenset({"brackets.yaml", "deep.yaml", "huge.yaml"})  # after the others: the first call imports the commands
+REFUSE_WALL_S = 5.0  # loose, for a shared machine: each hostile refusal takes milliseconds
 
 
 def _gcs_here(capsys: pytest.CaptureFixture[str], sim: Sim, *argv: str) -> subprocess.CompletedProcess[str]:
     """``gcs.cli.main(ARGV)`` in this process (no interpreter start), as a CompletedProcess."""
     capsys.readouterr()
+    started = time.monotonic()
     code = gcs_main([*argv, "--connect", sim.vehicle.api_url, "--timeout", "20"])
     out, err = capsys.readouterr()
-    return subprocess.CompletedProcess(argv, code, out, err)
+    return subprocess.CompletedProcess(argv, code, out, f"{err}{time.monotonic() - started:.3f} s\n")
 
 
 def _vehicle_ms(sim: Sim) -> int:
@@ -70,13 +83,13 @@ def test_bad_files_send_nothing_to_the_vehicle(tmp_path: Path, capsys: pytest.Ca
             path = tmp_path / "params" / name
             path.parent.mkdir(exist_ok=True)
             path.write_bytes(content)
-            _refused(_gcs_here(capsys, sim, "params", "load", str(path)), f"{path}{where}")
+            _refused(_gcs_here(capsys, sim, "params", "load", str(path)), f"{path}{where}", name in HOSTILE)
         for verb in ("upload", "run"):
             for name, (content, where) in BAD_MISSIONS.items():
                 path = tmp_path / "missions" / verb / name
                 path.parent.mkdir(parents=True, exist_ok=True)
                 path.write_bytes(content)
-                _refused(_gcs_here(capsys, sim, "mission", verb, str(path)), f"{path}{where}")
+                _refused(_gcs_here(capsys, sim, "mission", verb, str(path)), f"{path}{where}", name in HOSTILE)
         mark_ms = _vehicle_ms(sim)  # every bad command has exited by now
         good_params, good_mission = tmp_path / "good-params.yaml", tmp_path / "good-mission.yaml"
         good_params.write_bytes(GOOD_PARAMS)
@@ -98,7 +111,9 @@ def test_bad_files_send_nothing_to_the_vehicle(tmp_path: Path, capsys: pytest.Ca
     assert [m.count for m in after if m.get_type() == "MISSION_COUNT"] == [2]
 
 
-def _refused(done: subprocess.CompletedProcess[str], words: str) -> None:
-    lines = done.stderr.strip().splitlines()
+def _refused(done: subprocess.CompletedProcess[str], words: str, quickly: bool = False) -> None:
+    """Exit 2, one line on stderr (then the wall seconds :func:`_gcs_here` took: ``quickly``, within REFUSE_WALL_S)."""
+    *lines, wall = done.stderr.strip().splitlines()
     assert done.returncode == 2 and len(lines) == 1 and "Traceback" not in done.stderr, done.stderr
     assert words in lines[0], lines[0]
+    assert not quickly or float(wall.split()[0]) < REFUSE_WALL_S, f"refused after {wall}"

@@ -345,3 +345,171 @@ def test_bad_recordings_are_refused(
     path.write_bytes(make(tmp_path / "scratch.mcap"))
     _refused(capsys, sitl_main(["report", str(path), "--out", str(tmp_path / "report")]), path, pattern)
     assert not (tmp_path / "report").exists()
+
+
+# --- hostile files: deep nesting and oversize, for every reader ---------------------------------------------
+# Issue 11: 1,000 '[' were a RecursionError of ~3,000 lines in firmware-sim --params, uavm-gcs mission upload and
+# --zenoh-auth; a 10 MB parameter file failed at its line 1 after 85 s. Each is now one line, exit 2, at once
+# (the wall bound is loose, for a shared machine: the refusals measured take milliseconds).
+REFUSE_WALL_S = 5.0
+BRACKETS = b"[" * 1000
+DEEP_YAML = b"{a: " * 1000 + b"1" + b"}" * 1000
+DEEP_BLOCK_YAML = b"".join(b"  " * i + b"a:\n" for i in range(100)) + b"  " * 100 + b"1\n"  # 10 KB
+DEEP_JSON = b'{"a": ' * 1000 + b"1" + b"}" * 1000
+NESTED = r":1: nested more than 32 levels deep"
+
+
+def _lines_over(limit: int) -> bytes:
+    """``xN: 1`` lines (the issue's 10 MB parameter file) just over ``limit`` bytes (in blocks: quick to build)."""
+    block = b"".join(f"x{n}: 1\n".encode() for n in range(1000))
+    return block * (limit // len(block) + 1)
+
+
+def _exit_code(run: Callable[[], int]) -> int:
+    """``run()``'s exit code, also when argparse exits (an argparse ``type=`` refuses the file)."""
+    try:
+        return run()
+    except SystemExit as exc:
+        return int(exc.code or 0)
+
+
+def _refused_quickly(capsys: pytest.CaptureFixture[str], run: Callable[[], int], path: Path, pattern: str) -> None:
+    import time
+
+    started = time.monotonic()
+    code = _exit_code(run)
+    elapsed = time.monotonic() - started
+    _refused(capsys, code, path, pattern)
+    assert elapsed < REFUSE_WALL_S, f"refused after {elapsed:.1f} s"
+
+
+HOSTILE_YAML = [
+    ("1000 [", BRACKETS, NESTED),
+    ("deep flow mapping", DEEP_YAML, NESTED),
+    ("deep block mapping", DEEP_BLOCK_YAML, r":33: nested more than 32 levels deep"),
+]
+PARAM_OVERSIZE = (_lines_over(10 << 20), r": \d+ bytes: a parameter file has at most 65536 bytes")
+
+
+@pytest.mark.parametrize("command", PARAM_COMMANDS)
+@pytest.mark.parametrize(("case", "content", "pattern"), [*HOSTILE_YAML, ("10 MB", *PARAM_OVERSIZE)],
+                         ids=[c[0] for c in HOSTILE_YAML] + ["10 MB"])  # fmt: skip
+def test_hostile_parameter_files_are_refused_at_once(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], command: str, case: str, content: bytes, pattern: str
+) -> None:
+    path = tmp_path / "params.yaml"
+    path.write_bytes(content)
+    _refused_quickly(capsys, lambda: PARAM_COMMANDS[command](path, tmp_path), path, pattern)
+
+
+def test_a_parameter_file_stops_at_its_first_bad_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Just under the cap, 7,000 lines of unknown names and a syntax error at the end: refused at line 1, the rest
+    never parsed (the whole file was composed first, and its last line reported)."""
+    path = tmp_path / "params.yaml"
+    path.write_bytes(_lines_over(60_000) + b"UAV_DZ: [\n")
+    _refused_quickly(capsys, lambda: _firmware_sim_params(path, tmp_path), path, r":1: unknown parameter 'x0'")
+
+
+@pytest.mark.parametrize("verb", ["upload", "run"])
+@pytest.mark.parametrize(
+    ("case", "content", "pattern"),
+    [*HOSTILE_YAML, ("over 1 MiB", _lines_over(1 << 20), r": \d+ bytes: a mission file has at most 1048576 bytes")],
+    ids=[c[0] for c in HOSTILE_YAML] + ["over 1 MiB"],
+)
+def test_hostile_mission_files_are_refused_at_once(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], verb: str, case: str, content: bytes, pattern: str
+) -> None:
+    path = tmp_path / "mission.yaml"
+    path.write_bytes(content)
+    argv = ["mission", verb, str(path), "--connect", "udpin://127.0.0.1:9", "--timeout", "0.5"]
+    _refused_quickly(capsys, lambda: gcs_main(argv), path, pattern)
+
+
+ACCESS_COMMANDS: dict[str, Callable[[Path, Path], int]] = {
+    "firmware-sim --zenoh-auth": lambda path, tmp: vehicle_main(["--zenoh-auth", str(path), "--duration", "0.001"]),
+    "uavm-sitl router --zenoh-auth": lambda path, tmp: sitl_main(["router", "--zenoh-auth", str(path),
+                                                                   "--write-config", str(tmp / "out")]),
+    "uavm-gcs --zenoh-auth": lambda path, tmp: gcs_main(["status", "--zenoh-auth", str(path),
+                                                         "--connect", "udpin://127.0.0.1:9", "--timeout", "0.5"]),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("command", ACCESS_COMMANDS)
+@pytest.mark.parametrize(
+    ("case", "content", "pattern"),
+    [*HOSTILE_YAML, ("over 64 KiB", _lines_over(64 << 10), r": \d+ bytes: an access or credentials file has at most 65536")],
+    ids=[c[0] for c in HOSTILE_YAML] + ["over 64 KiB"],
+)
+def test_hostile_zenoh_access_files_are_refused_at_once(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], command: str, case: str, content: bytes, pattern: str
+) -> None:
+    path = tmp_path / "access.yaml"
+    path.write_bytes(content)
+    _refused_quickly(capsys, lambda: ACCESS_COMMANDS[command](path, tmp_path), path, pattern)
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    ("command", "argv"),
+    [
+        ("firmware-sim", lambda path: vehicle_main(["--signing-key", str(path), "--zenoh-mode", "off"])),
+        ("uavm-gcs", lambda path: gcs_main(["status", "--signing-key", str(path), "--connect", "udpin://127.0.0.1:9",
+                                            "--timeout", "0.5"])),
+    ],
+    ids=["firmware-sim", "uavm-gcs"],
+)  # fmt: skip
+def test_an_oversize_signing_key_file_is_refused_at_once(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], command: str, argv: Callable[[Path], int]
+) -> None:
+    """A key file is one line; 1,000 '[' are a passphrase like any other, so only the size is hostile here."""
+    path = tmp_path / "key"
+    path.write_bytes(b"p" * (10 << 20))
+    _refused_quickly(capsys, lambda: argv(path), path, r": \d+ bytes: a signing key file has at most 4096 bytes")
+
+
+def _sparse(path: Path, size: int) -> bytes:
+    """A file of ``size`` zero bytes that takes no disk space (returned as b"": nothing to write over it)."""
+    with open(path, "wb") as f:
+        f.truncate(size)
+    return path.read_bytes()[:0]
+
+
+HOSTILE_LOGS = [
+    ("run_json", "1000 [", BRACKETS, r"/run\.json:1: not JSON: nested more than 32 levels deep"),
+    ("run_json", "deep object", DEEP_JSON, r"/run\.json:1: not JSON: nested more than 32 levels deep"),
+    ("run_json", "over 64 KiB", b" " * (64 << 10) + b"{}", r"/run\.json: 65538 bytes: a log's run\.json has at most 65536"),
+    ("params_yaml", "1000 [", BRACKETS, r"/params\.yaml" + NESTED),
+    ("params_yaml", "deep flow mapping", DEEP_YAML, r"/params\.yaml" + NESTED),
+    ("params_yaml", "10 MB", PARAM_OVERSIZE[0], r"/params\.yaml" + PARAM_OVERSIZE[1]),
+    ("inputs_jsonl", "1000 [", BRACKETS + b"\n", r"/inputs\.jsonl:1: not JSON: nested more than 32 levels deep"),
+    ("inputs_jsonl", "deep object", b'{"a": ' * 100 + b"1" + b"}" * 100 + b"\n", r"/inputs\.jsonl:1: not JSON: nested more than 32 levels"),
+    ("inputs_jsonl", "a 10 KB line", b'{"frame": "' + b"0" * 10_000 + b'"}\n',
+     r"/inputs\.jsonl:1: 10013 characters: a logged input has at most 4096"),
+    ("inputs_jsonl", "over 256 MiB", None, r"/inputs\.jsonl: 268435457 bytes: a log's inputs\.jsonl has at most 268435456"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("name", "case", "content", "pattern"), HOSTILE_LOGS, ids=[f"{c[0]}-{c[1]}" for c in HOSTILE_LOGS])
+def test_hostile_replay_logs_are_refused_at_once(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], name: str, case: str, content: bytes | None, pattern: str
+) -> None:
+    log = _log_dir(tmp_path)
+    target = log / name.replace("_", ".")
+    if content is None:
+        _sparse(target, (256 << 20) + 1)
+    else:
+        target.write_bytes(content)
+    argv = ["--replay", str(log), "--zenoh-mode", "off", "--duration", "0.001"]
+    _refused_quickly(capsys, lambda: vehicle_main(argv), log, pattern)
+
+
+@pytest.mark.parametrize(("case", "payload"), [("1000 [", BRACKETS), ("deep object", DEEP_JSON)])
+def test_hostile_recordings_are_refused_at_once(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], case: str, payload: bytes
+) -> None:
+    """A recording has no small size cap (an hour is ~1 GiB), but no payload may make the report recurse."""
+    path = tmp_path / "flight.mcap"
+    _mcap(path, _zenoh(lambda i: payload))
+    argv = ["report", str(path), "--out", str(tmp_path / "report")]
+    _refused_quickly(capsys, lambda: sitl_main(argv), path, r": a message is not what uavm-gcs record writes .*nested more than 32")
+    assert not (tmp_path / "report").exists()

@@ -30,6 +30,7 @@ from typing import Literal
 import yaml
 
 from uavm_sitl.contracts.errors import ParameterError
+from uavm_sitl.contracts.files import PARAM_FILE_BYTES, FileLimitError, compose_yaml, read_text_capped
 from uavm_sitl.contracts.yaml_faults import yaml_fault
 
 ParamType = Literal["float", "int"]
@@ -307,49 +308,51 @@ class ParamSet(Mapping[str, float]):
 def read_param_file(path: Path) -> dict[str, float | int]:
     """The validated values of the parameter file at ``path`` (UTF-8 YAML mapping ``NAME: value``).
 
-    ParameterError ``FILE[:LINE]: reason`` (one line) for the first fault: unreadable, not
-    UTF-8, not YAML (syntax, control characters, a tag PyYAML's safe loader refuses), not a
+    ParameterError ``FILE[:LINE]: reason`` (one line) for the first fault in file order:
+    unreadable, larger than PARAM_FILE_BYTES, not UTF-8, not YAML (syntax, control
+    characters, a tag PyYAML's safe loader refuses, nested deeper than MAX_NESTING), not a
     mapping, a name that is not a plain key, an unknown name, a duplicate, a value that is
-    not a number (booleans, dates, null and text included), out of bounds. Nothing is applied.
+    not a number (booleans, dates, null and text included), out of bounds
+    (:mod:`uavm_sitl.contracts.files`). Each entry is checked as soon as it is parsed, so a
+    bad line stops the reading there. Nothing is applied.
     """
     try:
-        raw = path.read_bytes()
+        text = read_text_capped(path, PARAM_FILE_BYTES, "a parameter file")
     except OSError as exc:
         raise ParameterError(f"{path}: cannot read the file: {exc.strerror or exc}") from None
-    try:
-        text = raw.decode("utf-8-sig")  # a UTF-8 byte-order mark is harmless
-    except UnicodeDecodeError as exc:
-        line = raw.count(b"\n", 0, exc.start) + 1
-        raise ParameterError(f"{path}:{line}: not UTF-8 text (byte 0x{raw[exc.start]:02x})") from None
+    except FileLimitError as exc:
+        raise ParameterError(f"{path}{'' if exc.line is None else f':{exc.line}'}: {exc.reason}") from None
     return parse_param_text(text, str(path))
 
 
 def parse_param_text(text: str, filename: str) -> dict[str, float | int]:
     """The validated values of parameter-file ``text``; errors name ``filename`` (see :func:`read_param_file`)."""
-    try:
-        root = yaml.compose(text, Loader=yaml.SafeLoader)
-    except yaml.YAMLError as exc:
-        line, reason = yaml_fault(exc, text)
-        raise ParameterError(f"{filename}{line}: not valid YAML: {reason}") from None
-    if root is None:
-        raise ParameterError(f"{filename}: empty file: expected a mapping of NAME: value")
-    if not isinstance(root, yaml.MappingNode):
-        raise ParameterError(f"{filename}: expected a mapping of NAME: value")
     values: dict[str, float | int] = {}
-    seen: set[str] = set()
-    for key_node, value_node in root.value:
+
+    def entry(key_node: yaml.Node, value_node: yaml.Node) -> None:
         line = key_node.start_mark.line + 1
         if not isinstance(key_node, yaml.ScalarNode) or not isinstance(value_node, yaml.ScalarNode):
             raise ParameterError(f"{filename}:{line}: expected NAME: value")
         name = str(key_node.value)
-        if name in seen:
+        if name in values:
             raise ParameterError(f"{filename}:{line}: {name} appears twice")
-        seen.add(name)
         try:
             spec = ParamSet.spec(name)
             values[name] = spec.coerce(_file_value(name, value_node))
         except ParameterError as exc:
             raise ParameterError(f"{filename}:{line}: {exc}") from None
+
+    try:
+        root = compose_yaml(text, on_entry=entry)
+    except yaml.YAMLError as exc:
+        line, reason = yaml_fault(exc, text)
+        raise ParameterError(f"{filename}{line}: not valid YAML: {reason}") from None
+    except FileLimitError as exc:
+        raise ParameterError(f"{filename}:{exc.line}: {exc.reason}") from None
+    if root is None:
+        raise ParameterError(f"{filename}: empty file: expected a mapping of NAME: value")
+    if not isinstance(root, yaml.MappingNode):
+        raise ParameterError(f"{filename}: expected a mapping of NAME: value")
     return values
 
 

@@ -72,6 +72,7 @@ from typing import Any
 import yaml
 
 from uavm_sitl.contracts.errors import UavmError
+from uavm_sitl.contracts.files import ACCESS_FILE_BYTES, FileLimitError, compose_yaml, read_capped
 from uavm_sitl.contracts.protocol.zenoh_schema import vehicle_keys
 from uavm_sitl.contracts.yaml_faults import yaml_fault
 
@@ -140,10 +141,12 @@ class _Where:
 
 def _compose(text: str, where: _Where) -> yaml.Node:
     try:
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
+        node = compose_yaml(text)
     except yaml.YAMLError as exc:  # one line, also for a NUL or another control character
         line, reason = yaml_fault(exc, text)
         raise UavmError(f"{where.source}{line}: not valid YAML ({reason})") from None
+    except FileLimitError as exc:
+        raise UavmError(f"{where.source}:{exc.line}: {exc.reason}") from None
     if node is None:
         raise UavmError(f"{where.source}: the file is empty")
     return node
@@ -232,9 +235,11 @@ def parse_access(text: str, source: str = "<access>") -> VehicleAccess:
 
 def _read(path: Path, option: str) -> str:
     try:
-        raw = Path(path).read_bytes()
+        raw = read_capped(path, ACCESS_FILE_BYTES, "an access or credentials file")
     except OSError as exc:
         raise UavmError(f"{option} {path}: cannot read it ({exc.strerror or exc.__class__.__name__})".lstrip()) from None
+    except FileLimitError as exc:
+        raise UavmError(f"{option} {path}: {exc.reason}".lstrip()) from None
     try:
         return raw.decode("utf-8-sig")
     except UnicodeDecodeError:

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from uavm_sitl.contracts.errors import UavmError
+from uavm_sitl.contracts.files import KEY_FILE_BYTES, FileLimitError, read_capped
 
 SIGNATURE_BLOCK_LEN = 13
 INCOMPAT_SIGNED = 0x01
@@ -48,9 +49,11 @@ def load_key(path: Path) -> bytes:
     """
     where = f"--signing-key {path}"
     try:
-        raw = path.read_bytes()
+        raw = read_capped(path, KEY_FILE_BYTES, "a signing key file")
     except OSError as exc:
         raise UavmError(f"{where}: cannot read it ({exc.strerror or exc.__class__.__name__})") from None
+    except FileLimitError as exc:
+        raise UavmError(f"{where}: {exc.reason}") from None
     try:
         text = raw.decode("utf-8-sig").strip()
     except UnicodeDecodeError:
