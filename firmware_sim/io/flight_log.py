@@ -3,7 +3,8 @@
 A log directory holds:
 
 - ``params.yaml``: every parameter value at start (loadable with ``--params``);
-- ``run.json``: the command line's start options (start state, environment, home);
+- ``run.json``: the command line's start options (start state, environment, home)
+  and the vehicle's MAVLink system id (``system_id``: the logged inputs address it);
 - ``inputs.jsonl``: every MAVLink message the vehicle acted on, one JSON object
   per line: ``{"step": k, "link": "gcs"|"api", "frame": "<hex>"}``, where ``step``
   is the control step in which it was handled. ``firmware-sim --replay DIR``
@@ -16,6 +17,9 @@ A log directory holds:
   its velocity (base twist in {f}: m/s, rad/s; joint rates rad/s);
 - ``events.log``: the STATUSTEXT events with their simulation time.
 
+A replay ends where the log does: after the last step that ``state.bin``
+(:func:`logged_steps`) or ``inputs.jsonl`` holds.
+
 Everything is flushed every :data:`FLUSH_EVERY_STEPS` steps and on close, so a
 ``kill -9`` loses at most that much; SIGINT/SIGTERM lose nothing.
 """
@@ -23,6 +27,7 @@ Everything is flushed every :data:`FLUSH_EVERY_STEPS` steps and on close, so a
 from __future__ import annotations
 
 import json
+import os
 import struct
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
@@ -103,7 +108,7 @@ class FlightLog:
 _INPUT_KEYS = frozenset({"step", "link", "frame"})
 LINK_NAMES = frozenset({"gcs", "api"})
 #: The keys ``run.json`` may hold, and the values of start and env (``firmware-sim --start``, ``--env``).
-_RUN_KEYS = frozenset({"start", "env", "home"})
+_RUN_KEYS = frozenset({"start", "env", "home", "system_id"})
 _RUN_CHOICES = {"start": ("hover", "ground"), "env": ("none", "wall", "springs")}
 
 
@@ -210,7 +215,8 @@ def read_state(directory: Path) -> tuple[dict[str, Any], list[tuple[float, ...]]
 
 
 def read_run(directory: Path) -> dict[str, Any]:
-    """The start options of a logged run (``run.json``), validated: start, env (text), home (LAT, LON, ALT)."""
+    """The start options of a logged run (``run.json``), validated: start, env (text), home (LAT, LON, ALT),
+    system_id (1..255; absent from a log written before it was recorded)."""
     from uavm_sitl.contracts.geodesy import parse_home
 
     path = directory / RUN_FILE
@@ -221,6 +227,9 @@ def read_run(directory: Path) -> dict[str, Any]:
     for key, choices in _RUN_CHOICES.items():
         if run.get(key) not in choices:
             raise UavmError(f"{path}: {key} must be one of {', '.join(choices)}, got {run.get(key)!r}")
+    system_id = run.get("system_id", 1)
+    if not isinstance(system_id, int) or isinstance(system_id, bool) or not 1 <= system_id <= 255:
+        raise UavmError(f"{path}: system_id must be a MAVLink system id 1..255, got {system_id!r}")
     if "home" in run:
         home = run["home"]
         numbers = isinstance(home, list) and len(home) == 3 and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in home)
@@ -231,6 +240,33 @@ def read_run(directory: Path) -> dict[str, Any]:
         except UavmError as exc:
             raise UavmError(f"{path}: home: {str(exc).removeprefix('--home ')}") from None
     return run
+
+
+def logged_steps(directory: Path) -> int:
+    """How many control steps ``state.bin`` covers: through its last record (a replay also covers the last input).
+
+    Replaying that many steps rewrites ``state.bin`` whole (records are taken every
+    STATE_EVERY_STEPS, and the run that wrote the log stopped before the next one).
+    Reads only its header line and its size; UavmError if it is missing or its header
+    is not one.
+    """
+    path = directory / STATE_FILE
+    try:
+        with path.open("rb") as stream:
+            head = stream.readline(INPUT_LINE_BYTES)
+            size = os.fstat(stream.fileno()).st_size
+    except OSError as exc:
+        raise UavmError(f"{path}: {exc.strerror or exc} (give --duration to replay without it)") from None
+    try:
+        header = load_json(head)
+        record = struct.calcsize(f"<{len(header['fields'])}d")
+        every = int(header["every_steps"])
+        if record == 0 or every <= 0:
+            raise ValueError("no fields or no stride")
+    except (ValueError, KeyError, TypeError, struct.error) as exc:
+        raise UavmError(f"{path}: bad header ({exc})") from None
+    records = (size - len(head)) // record
+    return (records - 1) * every + 1 if records > 0 else 0
 
 
 def params_file(directory: Path) -> Path:

@@ -47,7 +47,7 @@ from firmware_sim.core.flight.events import InteractionEvents
 from firmware_sim.core.flight.setpoint import EndEffectorLimits
 from firmware_sim.io.mavlink.clock import Pacer, SimClock, parse_speed
 from firmware_sim.io.mavlink.commands import CommandHandler
-from firmware_sim.io.flight_log import PARAMS_FILE, FlightLog, LoggedInput, read_inputs, read_run
+from firmware_sim.io.flight_log import PARAMS_FILE, RUN_FILE, FlightLog, LoggedInput, logged_steps, read_inputs, read_run
 from uavm_sitl.contracts.geodesy import Home, parse_home
 from firmware_sim.io.mavlink.link import InputPoller, LinkConfig, MavlinkLink
 from firmware_sim.io.mavlink.messages import BUILDERS, DEFAULT_INTERVALS_US, TelemetrySource, statustext_messages
@@ -100,7 +100,9 @@ class NodeConfig:
     home: Home = field(default_factory=Home)
     log_dir: Path | None = None
     replay_dir: Path | None = None  # inputs come from this log instead of the links
-    duration_s: float | None = None  # stop after this much simulation time
+    replay_system_id: int | None = None  # the logged vehicle's system id (run.json); None: not a replay, or an old log
+    replay_steps: int | None = None  # a replay without --duration: the steps its state.bin covers
+    duration_s: float | None = None  # stop after this much simulation time (a replay without it: where the log ends)
     zenoh_wait_s: float = 0.0  # wall seconds to wait for Zenoh subscribers before the first step
     signing_key: bytes | None = field(default=None, repr=False)  # never printed
     signing_require: frozenset[str] = frozenset({"gcs"})
@@ -108,7 +110,8 @@ class NodeConfig:
 
     @property
     def system_id(self) -> int:
-        return self.instance + 1
+        """instance + 1; a replay is the logged system, whatever --instance (which then chooses the ports only)."""
+        return self.instance + 1 if self.replay_system_id is None else self.replay_system_id
 
     def zenoh_settings(self) -> ZenohSettings:
         """The Zenoh settings, a peer listening on TCP 7447+N of loopback unless told otherwise."""
@@ -169,10 +172,23 @@ class Node:
         self.stop_requested = False
         self._links_by_name = {link.config.name: link for link in self.links}
         self._replay = _Replay(read_inputs(config.replay_dir)) if config.replay_dir is not None else None
+        if self._replay is not None and config.replay_system_id is None:
+            _log.warning(_old_log_warning(config, self._replay.entries))
+        self._end_steps = self._last_step(config)
         self.log = self._open_log(config) if config.log_dir is not None else None
 
+    def _last_step(self, config: NodeConfig) -> int | None:
+        """Steps to run: --duration's, else a replay's to its last logged state or input, else None (until stopped)."""
+        if config.duration_s is not None:
+            return round(config.duration_s / self.clock.dt)
+        if self._replay is None or config.replay_steps is None:
+            return None
+        last_input = self._replay.last_step
+        return max(config.replay_steps, 0 if last_input is None else last_input + 1)
+
     def _open_log(self, config: NodeConfig) -> FlightLog:
-        run = {"start": config.start, "env": config.env, "home": [self.home.lat_deg, self.home.lon_deg, self.home.alt_amsl_m]}
+        run = {"start": config.start, "env": config.env, "home": [self.home.lat_deg, self.home.lon_deg, self.home.alt_amsl_m],
+               "system_id": self.system_id}  # fmt: skip
         model = self.vehicle.dynamics.model
         assert config.log_dir is not None
         return FlightLog(config.log_dir, self.params, run, model.nq, model.nv, self.vehicle.dt)
@@ -311,7 +327,7 @@ class Node:
 
     def run(self, pacer: Pacer) -> None:
         """Step until :attr:`stop_requested` or the duration; raises SimulationError if the dynamics diverge."""
-        end_steps = None if self.config.duration_s is None else round(self.config.duration_s / self.clock.dt)
+        end_steps = self._end_steps
         paced = pacer.speed is not None  # at --speed max there is nothing to wait for
         while not self.stop_requested and (end_steps is None or self.clock.steps < end_steps):
             self.step()
@@ -406,7 +422,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a parameter (repeatable)")
     p.add_argument("--home", type=parse_home, default=None, metavar="LAT,LON,ALT", help="geodetic home (deg, deg, m AMSL)")
     p.add_argument("--log", type=Path, metavar="DIR", help="log parameters, inputs, state and events to DIR")
-    p.add_argument("--replay", type=Path, metavar="DIR", help="replay the inputs logged in DIR (live input is ignored)")
+    p.add_argument("--replay", type=Path, metavar="DIR",
+                   help="replay the inputs logged in DIR as the logged system, to the log's last step unless --duration"
+                        " (live input is ignored; --instance then chooses the ports only)")  # fmt: skip
     p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds of simulation time")
     p.add_argument("--gcs-port", type=int, default=GCS_REMOTE_PORT, help="remote port of the GCS link (default 14550)")
     p.add_argument("--api-port", type=int, default=None, help="remote port of the API link (default 14540+N)")
@@ -438,12 +456,15 @@ def config_from_args(argv: Sequence[str] | None) -> NodeConfig:
             raise UavmError(f"{name} must be a UDP port 1..65535, got {port}")
     overrides = parse_assignments(args.set)
     params_file, start, env, home = args.params, args.start, args.env, args.home or Home()
+    replay_system_id = replay_steps = None
     if args.replay is not None:
         if overrides or params_file is not None:
             raise UavmError("--replay takes the parameters of the log; --set and --params cannot change them")
         run = read_run(args.replay)
         params_file, start, env = args.replay / PARAMS_FILE, str(run.get("start")), str(run.get("env"))
         home = Home(*run["home"]) if "home" in run else home
+        replay_system_id = run.get("system_id")  # what the logged inputs address
+        replay_steps = logged_steps(args.replay) if args.duration is None else None
     if not (math.isfinite(args.zenoh_wait) and 0.0 <= args.zenoh_wait <= 3600.0):
         raise UavmError(f"--zenoh-wait must be 0..3600 s, got {args.zenoh_wait}")
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
@@ -462,6 +483,8 @@ def config_from_args(argv: Sequence[str] | None) -> NodeConfig:
         home=home,
         log_dir=args.log,
         replay_dir=args.replay,
+        replay_system_id=replay_system_id,
+        replay_steps=replay_steps,
         duration_s=args.duration,
         zenoh=zenoh,
         zenoh_wait_s=args.zenoh_wait,
@@ -480,11 +503,29 @@ def load_params(path: Path | None, overrides: dict[str, str]) -> ParamSet:
 
 
 class _Replay:
-    """The logged inputs, handed out step by step."""
+    """The logged inputs, handed out step by step.
+
+    ``firmware-sim --replay DIR`` replays them as the system ``run.json`` records
+    (``system_id``): the inputs address it, so under another ``--instance`` the vehicle
+    still is that system (the instance chooses the ports only). A log written before
+    run.json recorded the system id is replayed as before, as system ``--instance`` + 1,
+    with a warning that names the system its inputs address (inputs addressed to
+    another system are ignored, as a live vehicle ignores them). Without ``--duration``
+    the replay stops after the log's last step (:func:`logged_steps`).
+    """
 
     def __init__(self, entries: Iterator[LoggedInput]) -> None:
         self._entries = list(entries)
         self._next = 0
+
+    @property
+    def entries(self) -> list[LoggedInput]:
+        return self._entries
+
+    @property
+    def last_step(self) -> int | None:
+        """The step of the last logged input (None: none logged)."""
+        return self._entries[-1].step if self._entries else None
 
     def due(self, step: int) -> list[LoggedInput]:
         """The entries logged at ``step`` (the node asks for every step in order)."""
@@ -492,6 +533,37 @@ class _Replay:
         while self._next < len(self._entries) and self._entries[self._next].step <= step:
             self._next += 1
         return self._entries[start : self._next]
+
+
+def _old_log_warning(config: NodeConfig, entries: list[LoggedInput]) -> str:
+    """What replaying a log without a system id does, and which --instance its inputs want."""
+    assert config.replay_dir is not None
+    text = (f"{config.replay_dir / RUN_FILE} records no system id (a log written before it did): replaying as "
+            f"system {config.system_id} (--instance {config.instance})")  # fmt: skip
+    targets = _addressed_systems(entries)
+    addressed = targets - {config.system_id}
+    if not targets:
+        return f"{text}; none of its inputs addresses a system"
+    if not addressed:
+        return f"{text}, the system its inputs address"
+    if len(addressed) == 1:
+        (target,) = addressed
+        return f"{text}; its inputs address system {target}: replay with --instance {target - 1} to reproduce them"
+    return f"{text}; its inputs address systems {', '.join(map(str, sorted(addressed)))}: those not to it are ignored"
+
+
+def _addressed_systems(entries: list[LoggedInput]) -> set[int]:
+    """The target systems (other than 0, everyone) of the logged frames."""
+    decoder = _d.MAVLink(None)
+    decoder.robust_parsing = True
+    systems: set[int] = set()
+    for entry in entries:
+        try:
+            messages = decoder.parse_buffer(entry.frame) or []
+        except Exception:  # noqa: BLE001 - a frame this decoder cannot read says nothing about its target
+            continue
+        systems.update(t for m in messages if (t := getattr(m, "target_system", 0)))
+    return systems
 
 
 class _StopSignal:

@@ -250,6 +250,8 @@ REPLAY_CASES = [
     ("run_json", b'{"start": "hover", "start": "ground", "env": "none"}', r"/run\.json: the key 'start' appears twice"),
     ("run_json", b'{"start": "moon", "env": "none"}', r"/run\.json: start must be one of hover, ground, got 'moon'"),
     ("run_json", b'{"start": "hover", "env": 3}', r"/run\.json: env must be one of none, wall, springs, got 3"),
+    ("run_json", b'{"start": "hover", "env": "none", "system_id": 0}', r"/run\.json: system_id must be a MAVLink system id 1\.\.255, got 0"),
+    ("run_json", b'{"start": "hover", "env": "none", "system_id": "8"}', r"/run\.json: system_id must be a MAVLink system id"),
     ("run_json", b'{"start": "hover", "env": "none", "home": "here"}', r"/run\.json: home must be \[LAT, LON, ALT\]"),
     ("run_json", b'{"start": "hover", "env": "none", "home": [1, 2]}', r"/run\.json: home must be \[LAT, LON, ALT\]"),
     ("run_json", b'{"start": "hover", "env": "none", "home": [100, 2, 3]}', r"/run\.json: home: latitude must be in"),
@@ -266,6 +268,16 @@ def test_bad_replay_logs_are_refused_before_the_vehicle_starts(
     log = _log_dir(tmp_path, **{name: content})
     code = vehicle_main(["--replay", str(log), "--zenoh-mode", "off", "--duration", "0.001"])
     _refused(capsys, code, log, pattern)
+
+
+def test_a_replay_without_duration_needs_the_logs_state(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Without --duration a replay ends where the log does, which state.bin says: without it, one line, exit 2."""
+    log = _log_dir(tmp_path)
+    code = vehicle_main(["--replay", str(log), "--zenoh-mode", "off"])
+    _refused(capsys, code, log, r"/state\.bin: No such file or directory \(give --duration to replay without it\)")
+    (log / "state.bin").write_bytes(b"[[[[\n")
+    code = vehicle_main(["--replay", str(log), "--zenoh-mode", "off"])
+    _refused(capsys, code, log, r"/state\.bin: bad header")
 
 
 GOOD_INPUT = '{"step": 3, "link": "gcs", "frame": "fd00"}\n'
