@@ -57,7 +57,9 @@ MCAP by closing its current chunk). Ctrl-C or SIGTERM finish both files
 (the MCAP gets its summary and footer). After a `kill -9` the tlog is
 readable up to the last flush and the MCAP up to its last complete chunk:
 `gcs.recording.read_recording(path)` reads such a file sequentially (it has
-no footer or index) and says it was truncated; `uavm-gcs report` takes it.
+no footer or index) and says it was truncated; `uavm-sitl report` takes it, and
+`uavm-gcs recover` (:mod:`gcs.recover`) rewrites it as a complete, indexed file
+for the readers that need the footer (``mcap``'s indexed reader, Foxglove's seeking).
 
 ### Interface
 
