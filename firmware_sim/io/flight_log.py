@@ -3,7 +3,8 @@
 A log directory holds:
 
 - ``params.yaml``: every parameter value at start (loadable with ``--params``);
-- ``run.json``: the command line's start options (start state, environment, home);
+- ``run.json``: the command line's start options (start state, environment, home)
+  and the vehicle's MAVLink system id (``system_id``: the logged inputs address it);
 - ``inputs.jsonl``: every MAVLink message the vehicle acted on, one JSON object
   per line: ``{"step": k, "link": "gcs"|"api", "frame": "<hex>"}``, where ``step``
   is the control step in which it was handled. ``firmware-sim --replay DIR``
@@ -16,6 +17,9 @@ A log directory holds:
   its velocity (base twist in {f}: m/s, rad/s; joint rates rad/s);
 - ``events.log``: the STATUSTEXT events with their simulation time.
 
+A replay ends where the log does: after the last step that ``state.bin``
+(:func:`logged_steps`) or ``inputs.jsonl`` holds.
+
 Everything is flushed every :data:`FLUSH_EVERY_STEPS` steps and on close, so a
 ``kill -9`` loses at most that much; SIGINT/SIGTERM lose nothing.
 """
@@ -23,6 +27,7 @@ Everything is flushed every :data:`FLUSH_EVERY_STEPS` steps and on close, so a
 from __future__ import annotations
 
 import json
+import os
 import struct
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
@@ -30,6 +35,14 @@ from pathlib import Path
 from typing import IO, Any
 
 from uavm_sitl.contracts.errors import UavmError
+from uavm_sitl.contracts.files import (
+    INPUT_LINE_BYTES,
+    INPUTS_FILE_BYTES,
+    RUN_FILE_BYTES,
+    FileLimitError,
+    load_json,
+    read_text_capped,
+)
 from uavm_sitl.contracts.params import ParamSet
 
 #: The state is logged every this many control steps (10 ms at the default dT).
@@ -95,7 +108,7 @@ class FlightLog:
 _INPUT_KEYS = frozenset({"step", "link", "frame"})
 LINK_NAMES = frozenset({"gcs", "api"})
 #: The keys ``run.json`` may hold, and the values of start and env (``firmware-sim --start``, ``--env``).
-_RUN_KEYS = frozenset({"start", "env", "home"})
+_RUN_KEYS = frozenset({"start", "env", "home", "system_id"})
 _RUN_CHOICES = {"start": ("hover", "ground"), "env": ("none", "wall", "springs")}
 
 
@@ -107,12 +120,14 @@ def read_inputs(directory: Path) -> Iterator[LoggedInput]:
     end with a newline (a last line without one was cut short while it was written).
     """
     path = directory / INPUTS_FILE
-    text = _read_text(path)
+    text = _read_text(path, INPUTS_FILE_BYTES, "a log's inputs.jsonl")
     lines = text.split("\n")
     if lines[-1]:
         raise UavmError(f"{path}:{len(lines)}: the last line has no newline: the file is cut short")
     last_step = -1
     for number, line in enumerate(lines[:-1], start=1):
+        if len(line) > INPUT_LINE_BYTES:  # hex and ASCII: characters are bytes
+            raise UavmError(f"{path}:{number}: {len(line)} characters: a logged input has at most {INPUT_LINE_BYTES}")
         entry = _input_of(line, path, number)
         if entry.step < last_step:
             raise UavmError(f"{path}:{number}: steps go backwards ({entry.step} after {last_step})")
@@ -150,7 +165,9 @@ def _json_object(text: str, path: Path, line: int | None = None) -> dict[str, An
         return out
 
     try:
-        item = json.loads(text, object_pairs_hook=no_duplicates)
+        item = load_json(text, object_pairs_hook=no_duplicates)
+    except FileLimitError as exc:
+        raise UavmError(f"{path}:{exc.line if line is None else line}: not JSON: {exc.reason}") from None
     except _DuplicateKey as exc:
         raise UavmError(f"{where}: the key {exc.args[0]!r} appears twice") from None
     except json.JSONDecodeError as exc:
@@ -169,17 +186,15 @@ class _DuplicateKey(ValueError):
     pass
 
 
-def _read_text(path: Path) -> str:
-    """The UTF-8 text of a log file; UavmError naming the file (and the line of a byte that is not UTF-8)."""
+def _read_text(path: Path, limit: int, what: str) -> str:
+    """The UTF-8 text of a log file of at most ``limit`` bytes; UavmError naming the file (and the line of a byte
+    that is not UTF-8)."""
     try:
-        raw = path.read_bytes()
+        return read_text_capped(path, limit, what)
     except OSError as exc:
         raise UavmError(f"{path}: {exc.strerror or exc}") from None
-    try:
-        return raw.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        line = raw.count(b"\n", 0, exc.start) + 1
-        raise UavmError(f"{path}:{line}: not UTF-8 text (byte 0x{raw[exc.start]:02x})") from None
+    except FileLimitError as exc:
+        raise UavmError(f"{path}{'' if exc.line is None else f':{exc.line}'}: {exc.reason}") from None
 
 
 def read_state(directory: Path) -> tuple[dict[str, Any], list[tuple[float, ...]]]:
@@ -200,17 +215,21 @@ def read_state(directory: Path) -> tuple[dict[str, Any], list[tuple[float, ...]]
 
 
 def read_run(directory: Path) -> dict[str, Any]:
-    """The start options of a logged run (``run.json``), validated: start, env (text), home (LAT, LON, ALT)."""
+    """The start options of a logged run (``run.json``), validated: start, env (text), home (LAT, LON, ALT),
+    system_id (1..255; absent from a log written before it was recorded)."""
     from uavm_sitl.contracts.geodesy import parse_home
 
     path = directory / RUN_FILE
-    run = _json_object(_read_text(path), path)
+    run = _json_object(_read_text(path, RUN_FILE_BYTES, "a log's run.json"), path)
     unknown = sorted(set(run) - _RUN_KEYS)
     if unknown:
         raise UavmError(f"{path}: unknown key {unknown[0]!r}; allowed: {', '.join(sorted(_RUN_KEYS))}")
     for key, choices in _RUN_CHOICES.items():
         if run.get(key) not in choices:
             raise UavmError(f"{path}: {key} must be one of {', '.join(choices)}, got {run.get(key)!r}")
+    system_id = run.get("system_id", 1)
+    if not isinstance(system_id, int) or isinstance(system_id, bool) or not 1 <= system_id <= 255:
+        raise UavmError(f"{path}: system_id must be a MAVLink system id 1..255, got {system_id!r}")
     if "home" in run:
         home = run["home"]
         numbers = isinstance(home, list) and len(home) == 3 and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in home)
@@ -221,6 +240,33 @@ def read_run(directory: Path) -> dict[str, Any]:
         except UavmError as exc:
             raise UavmError(f"{path}: home: {str(exc).removeprefix('--home ')}") from None
     return run
+
+
+def logged_steps(directory: Path) -> int:
+    """How many control steps ``state.bin`` covers: through its last record (a replay also covers the last input).
+
+    Replaying that many steps rewrites ``state.bin`` whole (records are taken every
+    STATE_EVERY_STEPS, and the run that wrote the log stopped before the next one).
+    Reads only its header line and its size; UavmError if it is missing or its header
+    is not one.
+    """
+    path = directory / STATE_FILE
+    try:
+        with path.open("rb") as stream:
+            head = stream.readline(INPUT_LINE_BYTES)
+            size = os.fstat(stream.fileno()).st_size
+    except OSError as exc:
+        raise UavmError(f"{path}: {exc.strerror or exc} (give --duration to replay without it)") from None
+    try:
+        header = load_json(head)
+        record = struct.calcsize(f"<{len(header['fields'])}d")
+        every = int(header["every_steps"])
+        if record == 0 or every <= 0:
+            raise ValueError("no fields or no stride")
+    except (ValueError, KeyError, TypeError, struct.error) as exc:
+        raise UavmError(f"{path}: bad header ({exc})") from None
+    records = (size - len(head)) // record
+    return (records - 1) * every + 1 if records > 0 else 0
 
 
 def params_file(directory: Path) -> Path:

@@ -18,9 +18,10 @@ import yaml
 
 from gcs.mission_file.errors import DocPath, MissionFileError, format_path
 from gcs.mission_file.prose import _kind_of
+from uavm_sitl.contracts.files import MAX_NESTING, MAX_YAML_VALUES, FileLimitError, LimitedLoader
 
-_MAX_NODES = 200_000  # YAML nodes after alias expansion (a "billion laughs" file stops here)
-_MAX_DEPTH = 32
+_MAX_NODES = MAX_YAML_VALUES  # after alias expansion: LimitedLoader stops a bomb first, this a recursive alias
+_MAX_DEPTH = MAX_NESTING
 
 
 @dataclass
@@ -95,7 +96,7 @@ class _Composer:
 
 def _compose(text: str, file: str) -> _Document:
     try:
-        loader = yaml.SafeLoader(text)
+        loader = LimitedLoader(text)
     except yaml.reader.ReaderError as exc:
         line = text.count("\n", 0, exc.position) + 1
         raise MissionFileError(file, line, f"character {exc.character:#06x} is not allowed in a YAML file") from None
@@ -109,6 +110,8 @@ def _compose(text: str, file: str) -> _Document:
         return _Document(data, composer.lines)
     except yaml.MarkedYAMLError as exc:
         raise _syntax_error(exc, file, text) from None
+    except FileLimitError as exc:
+        raise MissionFileError(file, exc.line, exc.reason) from None
     finally:
         loader.dispose()
 

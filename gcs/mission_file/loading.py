@@ -19,19 +19,18 @@ from gcs.mission_file.items import KINDS, Item, Waypoint
 from gcs.mission_file.plan import MissionPlan
 from gcs.mission_file.prose import _describe
 from gcs.mission_file.schema_errors import _schema_error
-
-_MAX_FILE_BYTES = 1 << 20
+from uavm_sitl.contracts.files import MISSION_FILE_BYTES, FileLimitError, read_capped
 
 
 def load_mission(path: str | Path) -> MissionPlan:
     """The validated plan of the mission file at ``path``; MissionFileError (file, line, reason) for any fault."""
     file = str(path)
     try:
-        raw = Path(path).read_bytes()
+        raw = read_capped(path, MISSION_FILE_BYTES, "a mission file")
     except OSError as exc:
         raise MissionFileError(file, None, f"cannot read the file: {exc.strerror or exc}") from None
-    if len(raw) > _MAX_FILE_BYTES:
-        raise MissionFileError(file, None, f"{len(raw)} bytes: a mission file has at most {_MAX_FILE_BYTES} bytes")
+    except FileLimitError as exc:
+        raise MissionFileError(file, None, exc.reason) from None
     try:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
