@@ -392,10 +392,12 @@ class ZenohFeed:
                     self.inbox.put((_NOTE, f"{exc}; recording MAVLink only, retrying every {ZENOH_RETRY_S:g} s", True))
                 continue  # the wait above retries
             with self._lock:
-                if self._closed or self._wanted != wanted:  # closed or superseded meanwhile
-                    subscription.close()
-                    continue
-                self._subscription, self._wanted = subscription, None
+                superseded = self._closed or self._wanted != wanted  # closed or superseded meanwhile
+                if not superseded:
+                    self._subscription, self._wanted = subscription, None
+            if superseded:  # closed outside the lock: closing waits for a held-back callback, the writer for the lock
+                subscription.close()
+                continue
             self.inbox.put((_NOTE, f"zenoh: subscribed to uavm/{sysid}/** at {endpoint}", False))
 
     def _close_subscription(self) -> None:

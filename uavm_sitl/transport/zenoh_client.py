@@ -13,13 +13,26 @@ Keys, payloads and sample classes are those of :mod:`uavm_sitl.contracts.protoco
   or with wrong ones, zenoh refuses the connection and this raises.
 - :func:`subscribe` (session or endpoint, sysid, callback, credentials=None) -> :class:`Subscription`:
   ``callback(sample)`` for every decoded sample, in sequence order per key, on
-  a zenoh thread. A payload that does not decode goes to ``on_error(key, exc)``
-  (default: logged as an error), never to the callback.
+  zenoh's receiving thread itself (see *Callbacks* below). A payload that does
+  not decode goes to ``on_error(key, exc)`` (default: logged as an error), never
+  to the callback.
 - :class:`TelemetryStream`: the same into a bounded queue, read with
   :meth:`~TelemetryStream.get` (wall-time timeout) or by iteration. When the
   queue is full the zenoh thread waits, which back-pressures the vehicle
   (its publishers use congestion control BLOCK): samples are delayed, never
   dropped.
+
+Callbacks run directly on the zenoh thread that received the put
+(``zenoh.handlers.Callback(..., indirect=False)``), not on a Python thread of
+their own: zenoh-python feeds such a thread through a channel of 256 puts per
+subscriber, which keeps filling while the callback waits (at ``--speed max``
+about 1.3 MiB per key before the vehicle is held back, memory the allocator
+keeps afterwards). A callback that waits therefore holds the vehicle back at
+once, which is the lossless back-pressure this module promises, and it holds
+back every key of its session meanwhile. Closing waits for a callback in
+progress: never close a subscription from its own callback, nor from a thread
+the callback is waiting for (release the callback first, as
+:meth:`TelemetryStream.close` does).
 
 Close what you open (``with`` works): zenoh 1.x can hang interpreter exit while
 a Python callback is still declared, so everything opened here is also closed
@@ -125,9 +138,11 @@ class Subscription:
         self._lock = threading.Lock()
         self.closed = False
         self._subscribers: list[Any] = []
+        direct = _import_zenoh().handlers.Callback
         try:
             for kind, key in zip(kinds, keys, strict=True):
-                self._subscribers.append(self.session.declare_subscriber(key, self._handler(kind, key)))
+                handler = direct(self._handler(kind, key), indirect=False)  # no channel, no thread: see the module
+                self._subscribers.append(self.session.declare_subscriber(key, handler))
         except BaseException:
             self.close()
             raise
@@ -148,7 +163,7 @@ class Subscription:
         return handle
 
     def close(self) -> None:
-        """Undeclare the subscribers; close the session if this opened it. Idempotent."""
+        """Undeclare the subscribers; close the session if this opened it (after a callback in progress). Idempotent."""
         with self._lock:
             if self.closed:
                 return
