@@ -24,6 +24,7 @@ import tempfile
 import threading
 import time
 from collections.abc import Callable, Iterator
+from pathlib import Path
 from typing import IO, Any
 
 import pytest
@@ -45,7 +46,7 @@ from uavm_sitl.contracts.protocol.zenoh_schema import (
     fields_of,
     vehicle_keys,
 )
-from uavm_sitl.transport.zenoh_client import TelemetryStream, open_session
+from uavm_sitl.transport.zenoh_client import CHANNEL_PUTS, TelemetryStream, open_session, subscribe
 
 from .conftest import READY_TIMEOUT_S, WALL_SAFETY_S
 
@@ -392,3 +393,125 @@ def _read_after_stall(stream: TelemetryStream, got: list[Sample], progress: list
         except TimeoutError:
             if progress[0] >= n_steps:
                 return  # all published and nothing more arrives: some were lost
+
+
+def _publish_steps(publisher: ZenohPublisher, n_steps: int) -> None:
+    """Once the subscription reached the publisher: ``n_steps`` steps, a put on each key per step."""
+    deadline = time.monotonic() + WALL_SAFETY_S
+    while not publisher.has_subscribers():
+        assert time.monotonic() < deadline, "subscriber never matched"
+        time.sleep(0.01)
+    records = reference_records((), 2)
+    for k in range(n_steps):
+        publisher.publish(dataclasses.replace(records[k % 2], t=k * DT))
+    publisher.flush()
+
+
+HELD_S = 0.5  # wall: long enough for the puts of the other keys to reach their callbacks
+
+
+def test_a_held_back_callback_keeps_at_most_a_channel_of_puts_and_then_holds_zenoh_back() -> None:
+    """The recorder's back-pressure: its callback waits while its inbox is full.
+
+    zenoh-python's own callback threads queue up to 256 puts per key meanwhile
+    (1.3 MiB a key at --speed max, kept by the allocator afterwards). Here a held-back
+    key keeps CHANNEL_PUTS; then zenoh's receiving thread waits, so the other keys
+    stop too, and everything arrives in order once the callback goes on.
+    """
+    n_steps = 200  # 600 small puts: loopback buffers hold them all, so the publisher never waits
+    publisher = ZenohPublisher(203, DT, ZenohSettings("peer"), batch_steps=1)
+    steps: dict[Kind, list[int]] = {kind: [] for kind in Kind}
+    held, release = threading.Event(), threading.Event()
+
+    def on_sample(sample: Sample) -> None:
+        kind = KIND_OF[type(sample)]
+        steps[kind].append(sample.step)
+        if kind is Kind.PASSIVITY and not held.is_set():
+            held.set()
+            release.wait()
+
+    try:
+        subscription = subscribe(publisher.endpoint or "", 203, on_sample)
+        try:
+            _publish_steps(publisher, n_steps)
+            assert held.wait(WALL_SAFETY_S)
+            release.wait(HELD_S)  # the other keys go on until zenoh's receiving thread waits
+            others = [len(steps[Kind.WRENCH]), len(steps[Kind.COMMAND_WRENCH])]
+            release.set()
+            deadline = time.monotonic() + WALL_SAFETY_S
+            while any(len(v) < n_steps for v in steps.values()) and time.monotonic() < deadline:
+                time.sleep(0.01)
+        finally:
+            release.set()
+            subscription.close()
+    finally:
+        publisher.close()
+    assert all(n <= CHANNEL_PUTS + 2 for n in others), others  # a channel behind the held step, and one in hand
+    assert all(v == list(range(n_steps)) for v in steps.values())
+
+
+def test_closing_waits_for_a_held_back_callback_and_returns_once_it_is_released() -> None:
+    """Why the recorder releases its callbacks (closes its inbox) before it closes the subscription."""
+    publisher = ZenohPublisher(204, DT, ZenohSettings("peer"), batch_steps=1)
+    events: list[str] = []
+    entered, release = threading.Event(), threading.Event()
+
+    def on_sample(sample: Sample) -> None:
+        if not entered.is_set():
+            entered.set()
+            release.wait()
+            events.append("callback returned")
+
+    def close() -> None:
+        subscription.close()
+        events.append("closed")
+
+    try:
+        subscription = subscribe(publisher.endpoint or "", 204, on_sample)
+        closer = threading.Thread(target=close, daemon=True)
+        try:
+            _publish_steps(publisher, 1)
+            assert entered.wait(WALL_SAFETY_S)
+            closer.start()
+            closer.join(HELD_S)
+            assert closer.is_alive()  # waits for the callback
+        finally:
+            release.set()
+            if closer.ident is not None:
+                closer.join(WALL_SAFETY_S)
+            subscription.close()
+    finally:
+        publisher.close()
+    assert not closer.is_alive() and events == ["callback returned", "closed"]
+
+
+_EXIT_WITH_A_FULL_STREAM = """
+import time
+from firmware_sim.io.zenoh_publisher import ZenohPublisher, ZenohSettings
+from tests.sitl.test_zenoh import reference_records
+from uavm_sitl.transport.zenoh_client import TelemetryStream
+record = reference_records((), 1)[0]
+publisher = ZenohPublisher(205, 0.001, ZenohSettings("peer"), batch_steps=1)
+stream = TelemetryStream(publisher.endpoint or "", 205, maxsize=1)
+while not publisher.has_subscribers():
+    time.sleep(0.01)
+for _ in range(5):  # 15 puts: the first fills the queue, the next waits in the callback
+    publisher.publish(record)
+publisher.flush()
+while stream._queue.qsize() < 1:
+    time.sleep(0.01)
+print("exiting", flush=True)
+"""
+
+
+def test_a_stream_left_open_with_a_full_queue_lets_the_interpreter_exit() -> None:
+    """At exit the stream is closed before its session: its held-back callback lets the session close.
+
+    Closed the other way round, zenoh's close waits for the callback, times out and
+    the interpreter aborts.
+    """
+    root = Path(__file__).resolve().parents[2]
+    done = subprocess.run([sys.executable, "-c", _EXIT_WITH_A_FULL_STREAM], cwd=root, capture_output=True, text=True,
+                          timeout=READY_TIMEOUT_S + WALL_SAFETY_S)  # a start, then a close that never waits long  # fmt: skip
+    assert done.returncode == 0 and done.stdout == "exiting\n", done.stderr
+    assert "Traceback" not in done.stderr

@@ -23,7 +23,7 @@ from mcap.writer import CompressionType, Writer
 
 import gcs.record
 from gcs.mcap_index import ChunkIndexRecords, compact_chunk_index
-from gcs.record import LINK_LOSS_S, Inbox, Recorder, RecordOptions, release_free_memory
+from gcs.record import LINK_LOSS_S, Inbox, Recorder, RecordOptions, ZenohFeed, release_free_memory
 from gcs.recording import RecordingWriter, read_recording
 from uavm_sitl.contracts.protocol.zenoh_schema import Kind, decode, encode
 
@@ -232,6 +232,55 @@ def test_a_closed_inbox_holds_nothing_back() -> None:
     assert inbox.take(10) == [("z", 0), ("z", 1), ("z", 2)]
     with pytest.raises(ValueError, match="wake_items"):
         Inbox(limit=10, wake_items=11)
+
+
+class _HeldSubscription:
+    """A subscription whose close waits for its callback, which waits for the writer: the writer resubscribes meanwhile."""
+
+    def __init__(self) -> None:
+        self.feed: ZenohFeed | None = None
+        self.writer_done: bool | None = None
+
+    def close(self) -> None:
+        assert self.feed is not None
+        writer = threading.Thread(target=self.feed.subscribe, args=("tcp/127.0.0.1:3", 7), daemon=True)
+        writer.start()
+        writer.join(10.0)  # only a safety net: the writer waits for nothing but the feed's lock
+        self.writer_done = not writer.is_alive()
+
+
+class _OpenSubscription:
+    def close(self) -> None:
+        pass
+
+
+def test_a_subscription_superseded_while_it_opened_is_closed_without_the_feeds_lock(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Closing waits for a held-back callback, that callback for the writer, and the writer, resubscribing
+    after another vehicle restart, for the feed's lock: closed under the lock, the three waited for ever."""
+    import uavm_sitl.transport.zenoh_client as zenoh_client
+
+    opened: list[str] = []
+    superseded = _HeldSubscription()
+    latest = threading.Event()
+
+    def fake_subscribe(endpoint: str, sysid: int, on_sample: Any, **kwargs: Any) -> Any:
+        opened.append(endpoint)
+        if len(opened) > 1:
+            latest.set()
+            return _OpenSubscription()
+        assert superseded.feed is not None
+        superseded.feed.subscribe("tcp/127.0.0.1:2", sysid)  # the vehicle restarted while this one opened
+        return superseded
+
+    monkeypatch.setattr(zenoh_client, "subscribe", fake_subscribe)  # before the feed's thread imports it
+    feed = superseded.feed = ZenohFeed(Inbox())
+    try:
+        feed.subscribe("tcp/127.0.0.1:1", 7)
+        assert latest.wait(10.0), opened
+    finally:
+        feed.close()
+    assert superseded.writer_done is True
+    assert opened == ["tcp/127.0.0.1:1", "tcp/127.0.0.1:3"]  # the writer's latest want, after the superseded one
 
 
 # --- the C heap ------------------------------------------------------------------------------------

@@ -13,7 +13,7 @@ Keys, payloads and sample classes are those of :mod:`uavm_sitl.contracts.protoco
   or with wrong ones, zenoh refuses the connection and this raises.
 - :func:`subscribe` (session or endpoint, sysid, callback, credentials=None) -> :class:`Subscription`:
   ``callback(sample)`` for every decoded sample, in sequence order per key, on
-  zenoh's receiving thread itself (see *Callbacks* below). A payload that does
+  a thread of this module, one per key (see below). A payload that does
   not decode goes to ``on_error(key, exc)`` (default: logged as an error), never
   to the callback.
 - :class:`TelemetryStream`: the same into a bounded queue, read with
@@ -22,17 +22,20 @@ Keys, payloads and sample classes are those of :mod:`uavm_sitl.contracts.protoco
   (its publishers use congestion control BLOCK): samples are delayed, never
   dropped.
 
-Callbacks run directly on the zenoh thread that received the put
-(``zenoh.handlers.Callback(..., indirect=False)``), not on a Python thread of
-their own: zenoh-python feeds such a thread through a channel of 256 puts per
-subscriber, which keeps filling while the callback waits (at ``--speed max``
-about 1.3 MiB per key before the vehicle is held back, memory the allocator
-keeps afterwards). A callback that waits therefore holds the vehicle back at
-once, which is the lossless back-pressure this module promises, and it holds
-back every key of its session meanwhile. Closing waits for a callback in
-progress: never close a subscription from its own callback, nor from a thread
-the callback is waiting for (release the callback first, as
-:meth:`TelemetryStream.close` does).
+Each key's puts wait for its callback in a channel of :data:`CHANNEL_PUTS` puts,
+emptied by a thread of this module (one per key). zenoh-python's own callback
+threads are fed by channels of 256 puts, which keep filling while the callback
+waits: at ``--speed max`` about 1.3 MiB per key before the vehicle is held
+back, memory the allocator keeps afterwards. Calling the callback on zenoh's
+receiving thread instead (``Callback(..., indirect=False)``) needs no channel,
+but costs that thread the GIL for every put: single-step puts (``--speed`` 1)
+then came 4 times slower and stalled the vehicle for up to 26 s under load.
+So a callback that waits holds its key back at once, and once its channel is
+full, zenoh's receiving thread: every key of the session, and the vehicle's
+reliable publishers (lossless back-pressure). :meth:`Subscription.close` waits
+for the callbacks (the one in progress and the puts still queued): release a
+waiting callback before closing, as :meth:`TelemetryStream.close` does (and the
+exit handler, which closes the streams before the subscriptions).
 
 Close what you open (``with`` works): zenoh 1.x can hang interpreter exit while
 a Python callback is still declared, so everything opened here is also closed
@@ -66,9 +69,12 @@ ALL_KINDS: tuple[Kind, ...] = tuple(Kind)
 DEFAULT_CONNECT_TIMEOUT_S = 5.0
 DEFAULT_QUEUE_SAMPLES = 1 << 16  # per stream; a full queue back-pressures the vehicle
 _PUT_RETRY_S = 0.1  # the callback re-checks for close this often while the queue is full
+#: Puts one key's channel holds between zenoh and its callback thread; a full one holds zenoh back (see the module).
+CHANNEL_PUTS = 16
 
 _log = logging.getLogger("uavm_sitl.zenoh")
 _open_subscriptions: set[Subscription] = set()  # closed at exit; a subscription lives until closed
+_open_streams: set[TelemetryStream] = set()  # closed at exit first: a full queue holds its callback back
 
 ErrorHandler = Callable[[str, ProtocolError], None]
 
@@ -114,6 +120,15 @@ def _log_error(key: str, exc: ProtocolError) -> None:
     _log.error("zenoh: undecodable payload on %s: %s", key, exc)
 
 
+def _deliver(channel: Any, handle: Callable[[Any], None], key: str) -> None:
+    """Each put of one key's channel to ``handle``, in order, until the subscriber is undeclared and its channel empty."""
+    for zsample in channel:
+        try:
+            handle(zsample)
+        except Exception:  # a failing callback must not stop the key: its channel would fill and hold zenoh back
+            _log.exception("zenoh: the callback failed on %s", key)
+
+
 class Subscription:
     """Subscribers on a vehicle's keys; :meth:`close` undeclares them (and closes the session if it opened it)."""
 
@@ -138,11 +153,16 @@ class Subscription:
         self._lock = threading.Lock()
         self.closed = False
         self._subscribers: list[Any] = []
-        direct = _import_zenoh().handlers.Callback
+        self._threads: list[threading.Thread] = []
+        channel = _import_zenoh().handlers.FifoChannel
         try:
             for kind, key in zip(kinds, keys, strict=True):
-                handler = direct(self._handler(kind, key), indirect=False)  # no channel, no thread: see the module
-                self._subscribers.append(self.session.declare_subscriber(key, handler))
+                subscriber = self.session.declare_subscriber(key, channel(CHANNEL_PUTS))
+                self._subscribers.append(subscriber)
+                thread = threading.Thread(target=_deliver, args=(subscriber.handler, self._handler(kind, key), key),
+                                          name=f"uavm-zenoh {key}", daemon=True)  # fmt: skip
+                thread.start()
+                self._threads.append(thread)
         except BaseException:
             self.close()
             raise
@@ -163,7 +183,8 @@ class Subscription:
         return handle
 
     def close(self) -> None:
-        """Undeclare the subscribers; close the session if this opened it (after a callback in progress). Idempotent."""
+        """Undeclare the subscribers, wait for their callbacks (the one in progress and the puts still queued),
+        then close the session if this opened it. Idempotent."""
         with self._lock:
             if self.closed:
                 return
@@ -171,6 +192,10 @@ class Subscription:
         for subscriber in self._subscribers:
             subscriber.undeclare()
         self._subscribers.clear()
+        current = threading.current_thread()
+        for thread in self._threads:
+            if thread is not current:  # closed from a callback: that one returns after this
+                thread.join()
         if self._owns_session:
             self.session.close()
         _open_subscriptions.discard(self)
@@ -215,6 +240,7 @@ class TelemetryStream:
         self.subscription = Subscription(
             source, sysid, self._put, kinds=kinds, on_error=self._error, mode=mode, credentials=credentials
         )
+        _open_streams.add(self)
 
     @property
     def session(self) -> Any:
@@ -254,8 +280,9 @@ class TelemetryStream:
 
     def close(self) -> None:
         """Stop receiving (queued samples stay readable with :meth:`drain`)."""
-        self._closing.set()
+        self._closing.set()  # first: closing waits for a callback held back by a full queue
         self.subscription.close()
+        _open_streams.discard(self)
 
     def __enter__(self) -> Self:
         return self
@@ -268,5 +295,7 @@ class TelemetryStream:
 
 @atexit.register
 def _close_all() -> None:
+    for stream in list(_open_streams):
+        stream.close()
     for subscription in list(_open_subscriptions):
         subscription.close()
