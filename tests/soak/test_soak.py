@@ -7,6 +7,7 @@ The short soak flies real processes (``firmware-sim --speed max``, ``uavm-gcs re
 
 from __future__ import annotations
 
+import bisect
 import json
 import random
 import signal
@@ -203,6 +204,32 @@ def test_one_allocation_spike_at_the_end_does_not_decide_but_is_reported() -> No
     values = [100_000.0] * 199 + [200_000.0]
     result = rss_growth(_rss(values))
     assert result.ok and result.max_after_warmup_kib == 200_000
+
+
+def _swinging(seed: int, interval_s: float, span_s: float = 3600.0) -> list[tuple[float, float]]:
+    """A flat 100 MiB heap with the recorder's sawtooth on top, sampled every ``interval_s``.
+
+    The recorder gives freed memory back after every flush (1 s of wall time, 3-7 s of
+    simulation time at the soak's speed), and up to 4 MiB build up in between.
+    """
+    rng = random.Random(seed)
+    trims = [-rng.uniform(0.0, 7.0)]
+    while trims[-1] <= span_s:
+        trims.append(trims[-1] + rng.uniform(3.0, 7.0))
+    samples = []
+    for i in range(int(span_s / interval_s) + 1):
+        t = i * interval_s
+        k = bisect.bisect_right(trims, t) - 1
+        samples.append((t, 102_400 + 4096 * (t - trims[k]) / (trims[k + 1] - trims[k])))
+    return samples
+
+
+def test_the_default_sampling_reads_a_flat_but_swinging_heap_as_flat() -> None:
+    """At 200 samples an hour (medians of 5) the same heap read as up to +-2.4 %, half the 5 % bound."""
+    interval_s = SoakOptions(sim_s=3600.0).rss_interval_s
+    dense = [abs(rss_growth(_swinging(seed, interval_s)).growth) for seed in range(40)]
+    sparse = [abs(rss_growth(_swinging(seed, 3600.0 / 200)).growth) for seed in range(40)]
+    assert max(dense) < 0.008 and max(sparse) > 0.015
 
 
 def test_too_few_memory_samples_is_an_error() -> None:

@@ -65,6 +65,9 @@ RATE_TOLERANCE = 0.05
 RSS_GROWTH_LIMIT = 0.05
 #: Fraction of the run that is warm-up (memory is compared from there on).
 WARMUP_FRACTION = 0.10
+#: VmRSS samples per run: 50 in each span :func:`rss_growth` takes a median of (at 200, 5 read the
+#: recorder's sawtooth between two trims as up to +-2.4 % of growth; tests/soak/test_soak.py).
+RSS_SAMPLES = 2000
 #: Rates the measuring listener requests on the GCS link (message name -> Hz of simulation time).
 REQUESTED_HZ: dict[str, float] = {"UAVM_EE_STATE": 100.0, "LOCAL_POSITION_NED": 50.0, "UAVM_ARM_JOINT_STATE": 20.0}
 #: Streams the vehicle also sends at once on an event (stream -> the event's message), as PX4 does.
@@ -252,8 +255,11 @@ def rss_growth(samples: Sequence[tuple[float, float]], warmup_fraction: float = 
     The run spans [t_0, t_end] = T. The warm-up value is the median of the samples in
     [w, w + ``span`` T] with w = t_0 + ``warmup_fraction`` T, the end value the median of
     the last ``span`` T. A median rides over a single allocation spike; the spans are
-    short so that a steady leak is measured nearly whole. ValueError with fewer than
-    two samples in either span.
+    short so that a steady leak is measured nearly whole. Each median needs many samples
+    spread over the span (:data:`RSS_SAMPLES`): the recorder's heap climbs by a few MiB
+    between two trims of its freed memory (every second of wall time), and a median of 5
+    samples, each at a random point of that sawtooth, moved the growth by about ±1.5 %
+    from run to run. ValueError with fewer than two samples in either span.
     """
     if not samples:
         raise ValueError("no memory samples")
@@ -392,7 +398,7 @@ class SoakOptions:
     env: str = "wall"
     out: Path | None = None
     window_s: float = 60.0
-    rss_every_s: float | None = None  # default: sim_s / 200, at least 0.5 s
+    rss_every_s: float | None = None  # default: sim_s / RSS_SAMPLES, at least 0.5 s
 
     def validate(self) -> None:
         """UavmError for a bad option (nothing is started)."""
@@ -407,7 +413,7 @@ class SoakOptions:
 
     @property
     def rss_interval_s(self) -> float:
-        return self.rss_every_s if self.rss_every_s is not None else max(0.5, self.sim_s / 200.0)
+        return self.rss_every_s if self.rss_every_s is not None else max(0.5, self.sim_s / RSS_SAMPLES)
 
 
 def read_rss_kib(pid: int) -> float | None:
