@@ -223,14 +223,15 @@ class Inbox:
     freed only when empty; a sample's item is ~540 bytes, and one backlog of
     10,500 items in the one-hour soak left the arenas 2 MiB larger for good), so
     the largest backlog yet sets the recorder's size. Hence a Zenoh callback waits
-    (:meth:`put_zenoh`) while ``limit`` items are queued: it runs on zenoh's
-    receiving thread (:mod:`uavm_sitl.transport.zenoh_client`, so nothing piles up
-    between zenoh and the inbox meanwhile), and the vehicle's reliable BLOCK
-    publishers then wait for the recorder, which slows the simulation instead of
-    losing samples. Hence too :meth:`close` before the subscription is closed:
-    closing waits for a callback held back here. MAVLink arrives over UDP and
-    cannot be held back (the socket would drop it), so :meth:`put` never waits;
-    it is a small share of the items (~1 in 10 at ``--speed max``).
+    (:meth:`put_zenoh`) while ``limit`` items are queued: at most
+    :data:`~uavm_sitl.transport.zenoh_client.CHANNEL_PUTS` puts per key pile up
+    upstream meanwhile (zenoh-python's own callback threads would queue 256, 1.3 MiB
+    a key), and the vehicle's reliable BLOCK publishers then wait for the recorder,
+    which slows the simulation instead of losing samples. Hence too :meth:`close`
+    before the subscription is closed: closing waits for a callback held back here.
+    MAVLink arrives over UDP and cannot be held back (the socket would drop it), so
+    :meth:`put` never waits; it is a small share of the items (~1 in 10 at
+    ``--speed max``).
 
     The writer takes batches (:meth:`take`) and, when there is nothing, waits
     (:meth:`wait`) until ``wake_items`` are queued or ``timeout_s`` passed:
