@@ -485,6 +485,30 @@ def test_closing_waits_for_a_held_back_callback_and_returns_once_it_is_released(
     assert not closer.is_alive() and events == ["callback returned", "closed"]
 
 
+def test_a_callback_that_raises_is_logged_and_its_key_goes_on(caplog: pytest.LogCaptureFixture) -> None:
+    """A key's thread that stopped would leave its channel full, and zenoh's receiving thread waiting for ever."""
+    publisher = ZenohPublisher(206, DT, ZenohSettings("peer"), batch_steps=1)
+    steps: list[int] = []
+    done = threading.Event()
+
+    def on_sample(sample: Sample) -> None:
+        if isinstance(sample, PassivitySample):
+            steps.append(sample.step)
+            if sample.step == 0:
+                raise RuntimeError("a bug in the callback")
+            if len(steps) == 3 * CHANNEL_PUTS:
+                done.set()
+
+    try:
+        with caplog.at_level("ERROR", logger="uavm_sitl.zenoh"), subscribe(publisher.endpoint or "", 206, on_sample):
+            _publish_steps(publisher, 3 * CHANNEL_PUTS)
+            assert done.wait(WALL_SAFETY_S), steps
+    finally:
+        publisher.close()
+    assert steps == list(range(3 * CHANNEL_PUTS))
+    assert "the callback failed on uavm/206/passivity" in caplog.text and "a bug in the callback" in caplog.text
+
+
 _EXIT_WITH_A_FULL_STREAM = """
 import time
 from firmware_sim.io.zenoh_publisher import ZenohPublisher, ZenohSettings
