@@ -21,6 +21,9 @@ RATE_TOLERANCE = 0.05
 RSS_GROWTH_LIMIT = 0.05
 #: Fraction of the run that is warm-up (memory is compared from there on).
 WARMUP_FRACTION = 0.10
+#: VmRSS samples per run: 50 in each span :func:`~uavm_sitl.orchestration.soak.memory.rss_growth` takes a median of
+#: (at 200, 5 read the recorder's sawtooth between two trims as up to +-2.4 % of growth; tests/soak/test_soak.py).
+RSS_SAMPLES = 2000
 #: Rates the measuring listener requests on the GCS link (message name -> Hz of simulation time).
 REQUESTED_HZ: dict[str, float] = {"UAVM_EE_STATE": 100.0, "LOCAL_POSITION_NED": 50.0, "UAVM_ARM_JOINT_STATE": 20.0}
 #: Streams the vehicle also sends at once on an event (stream -> the event's message), as PX4 does.
@@ -43,7 +46,7 @@ class SoakOptions:
     env: str = "wall"
     out: Path | None = None
     window_s: float = 60.0
-    rss_every_s: float | None = None  # default: sim_s / 200, at least 0.5 s
+    rss_every_s: float | None = None  # default: sim_s / RSS_SAMPLES, at least 0.5 s
 
     def validate(self) -> None:
         """UavmError for a bad option (nothing is started)."""
@@ -58,7 +61,7 @@ class SoakOptions:
 
     @property
     def rss_interval_s(self) -> float:
-        return self.rss_every_s if self.rss_every_s is not None else max(0.5, self.sim_s / 200.0)
+        return self.rss_every_s if self.rss_every_s is not None else max(0.5, self.sim_s / RSS_SAMPLES)
 
 
 def default_out(base: Path) -> Path:

@@ -36,8 +36,12 @@ def rss_growth(samples: Sequence[tuple[float, float]], warmup_fraction: float = 
     The run spans [t_0, t_end] = T. The warm-up value is the median of the samples in
     [w, w + ``span`` T] with w = t_0 + ``warmup_fraction`` T, the end value the median of
     the last ``span`` T. A median rides over a single allocation spike; the spans are
-    short so that a steady leak is measured nearly whole. ValueError with fewer than
-    two samples in either span.
+    short so that a steady leak is measured nearly whole. Each median needs many samples
+    spread over the span (:data:`~uavm_sitl.orchestration.soak.config.RSS_SAMPLES`): the
+    recorder's heap climbs by a few MiB between two trims of its freed memory (every second
+    of wall time), and a median of 5 samples, each at a random point of that sawtooth, moved
+    the growth by about ±1.5 % from run to run. ValueError with fewer than two samples in
+    either span.
     """
     if not samples:
         raise ValueError("no memory samples")
