@@ -22,8 +22,7 @@ demo: setup
 	$(BIN)/uavm-sitl demo
 
 test: setup
-# lint: enabled once the tree is clean
-#	$(BIN)/ruff check .
+	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q
 
 # The long campaigns (pytest -m long): the 100,000-frame fuzz and the one-hour soak.

@@ -34,7 +34,6 @@ import math
 import time
 from typing import Any
 
-from uavm_sitl.contracts.geodesy import Home
 from gcs.commands_logic import (
     EeTarget,
     Settle,
@@ -49,6 +48,7 @@ from gcs.commands_view import vector
 from gcs.errors import NoVehicle, Refused, VehicleFailed
 from gcs.link import WARNING_LEVEL, Link, SimClock
 from uavm_sitl.contracts.errors import UavmError
+from uavm_sitl.contracts.geodesy import Home
 from uavm_sitl.contracts.rotations import wrap_180
 
 #: Simulation seconds for a command's effect to show in telemetry (HEARTBEAT is 1 Hz of simulation time).

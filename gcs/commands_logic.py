@@ -35,9 +35,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Literal
 
-from uavm_sitl.contracts.geodesy import Home
 from gcs import mission_file as mf
 from uavm_sitl.contracts.errors import ParameterError, UavmError
+from uavm_sitl.contracts.geodesy import Home
 from uavm_sitl.contracts.limits import (
     EE_MAX_OFFSET_M,
     EE_MAX_PITCH,

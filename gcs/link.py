@@ -91,7 +91,7 @@ def route_mavsdk_log() -> None:
 
     A command's output is its own: MAVSDK's "New system on ..." lines would mix into it.
     """
-    global _logging_routed
+    global _logging_routed  # noqa: PLW0603 - once per process
     if _logging_routed:
         return
     from mavsdk.logging import log_subscribe

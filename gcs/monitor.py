@@ -255,7 +255,7 @@ class ZenohFeed:
                 while True:
                     try:
                         zsample = subscriber.try_recv()
-                    except Exception:  # noqa: BLE001 - a channel closed with its session
+                    except Exception:
                         break
                     if zsample is None:
                         break
@@ -296,7 +296,7 @@ class ZenohFeed:
         try:
             subscribers = [(kind, session.declare_subscriber(key_of(kind, sysid), zenoh.handlers.RingChannel(ZENOH_RING_PUTS)))
                            for kind in Kind]  # fmt: skip
-        except Exception as exc:  # noqa: BLE001 - a zenoh.ZError: shown, retried
+        except Exception as exc:
             session.close()
             self._set_status("unreachable", endpoint, str(exc))
             return False
@@ -312,12 +312,12 @@ class ZenohFeed:
         for _, subscriber in subscribers:
             try:
                 subscriber.undeclare()
-            except Exception:  # noqa: BLE001, S110 - the session may already be gone with the vehicle
+            except Exception:
                 pass
         if session is not None:
             try:
                 session.close()
-            except Exception:  # noqa: BLE001, S110
+            except Exception:
                 pass
 
     def _set_status(self, status: str, endpoint: str | None, error: str | None) -> None:

@@ -402,7 +402,7 @@ class SeqTracker:
 
     def observe(self, seq: int, generation: int, mavlink_run: int) -> int:
         """Account for one sample; returns its run."""
-        if self.expected is None or generation > self.generation and mavlink_run > self.run:
+        if self.expected is None or (generation > self.generation and mavlink_run > self.run):
             self.run = mavlink_run
             self._join(seq)
         elif seq < self.expected:
@@ -640,7 +640,7 @@ def read_recording(path: Path | str) -> Recording:
         raise UavmError(f"cannot read {path}: {exc}") from None
     except (McapError, struct.error, EOFError, ValueError) as exc:  # a record cut short
         problem = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
-    except Exception as exc:  # noqa: BLE001 - a cut chunk fails in zstd/lz4, whose errors share no base class
+    except Exception as exc:
         problem = f"{type(exc).__name__}: {exc}"
     for entries in raw.values():
         entries.sort(key=lambda e: e[0])

@@ -118,7 +118,7 @@ def _copy(source: Path, stream: IO[bytes], copier: _Copier) -> str | None:
         return f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
     except OSError:
         raise
-    except Exception as exc:  # noqa: BLE001 - a cut chunk fails in zstd/lz4, whose errors share no base class
+    except Exception as exc:
         return f"{type(exc).__name__}: {exc}"
     return None
 

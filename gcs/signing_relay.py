@@ -64,6 +64,9 @@ from typing import Self
 
 from pymavlink.generator.mavcrc import x25crc
 
+from gcs.endpoints import Endpoint, parse_connect, relayed
+from gcs.errors import NoVehicle
+from uavm_sitl.contracts.errors import UavmError
 from uavm_sitl.contracts.protocol.signing import (
     INCOMPAT_SIGNED,
     SIGNATURE_BLOCK_LEN,
@@ -72,9 +75,6 @@ from uavm_sitl.contracts.protocol.signing import (
     load_key,
     signing_timestamp,
 )
-from gcs.endpoints import Endpoint, parse_connect, relayed
-from gcs.errors import NoVehicle
-from uavm_sitl.contracts.errors import UavmError
 
 MAGIC_V1, MAGIC_V2 = 0xFE, 0xFD
 HEADER_V1, HEADER_V2 = 6, 10  # bytes before the payload, magic included

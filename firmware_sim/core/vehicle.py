@@ -34,8 +34,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from uavm_sitl.contracts.errors import ScenarioError, SimulationError
-
+from firmware_sim.core.arm_poses import NOMINAL_ARM_Q, STOWED_ARM_Q, X_E_INITIAL, X_E_STOWED
 from firmware_sim.core.control.compliance import ComplianceController, ComplianceGains
 from firmware_sim.core.control.passivity import PassivityPort, PortOutput
 from firmware_sim.core.control.ports import PortEnergies
@@ -43,7 +42,6 @@ from firmware_sim.core.control.uav import UavCommand, UavController, UavGains, U
 from firmware_sim.core.dynamics import DragCoefficients, Dynamics
 from firmware_sim.core.environment import Environment, make_environment
 from firmware_sim.core.ground import GearContact, GearParams, Ground, rest_pose
-from firmware_sim.core.arm_poses import NOMINAL_ARM_Q, STOWED_ARM_Q, X_E_INITIAL, X_E_STOWED
 from firmware_sim.core.kinematics import Sensed, sense
 from firmware_sim.core.model import (
     ARM_LINK_RADIUS,
@@ -55,6 +53,7 @@ from firmware_sim.core.model import (
     solve_arm_ik,
     uav_pose,
 )
+from uavm_sitl.contracts.errors import ScenarioError, SimulationError
 from uavm_sitl.contracts.rotations import mat3_T_vec
 
 Array = NDArray[np.float64]

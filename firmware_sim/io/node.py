@@ -40,34 +40,42 @@ from pathlib import Path
 from types import FrameType
 from typing import Any, NoReturn
 
-from firmware_sim.core.kinematics import Sensed
+from firmware_sim.core.arm_poses import X_E_INITIAL, X_E_STOWED
 from firmware_sim.core.battery import Battery
 from firmware_sim.core.flight.commander import Commander
 from firmware_sim.core.flight.events import InteractionEvents
 from firmware_sim.core.flight.setpoint import EndEffectorLimits
+from firmware_sim.core.kinematics import Sensed
+from firmware_sim.core.land_detector import LandDetector, LandDetectorParams, LandState
+from firmware_sim.core.model import load_model
+from firmware_sim.core.vehicle import Vehicle
+from firmware_sim.io.flight_log import (
+    PARAMS_FILE,
+    RUN_FILE,
+    FlightLog,
+    LoggedInput,
+    logged_steps,
+    read_inputs,
+    read_run,
+)
 from firmware_sim.io.mavlink.clock import Pacer, SimClock, parse_speed
 from firmware_sim.io.mavlink.commands import CommandHandler
-from firmware_sim.io.flight_log import PARAMS_FILE, RUN_FILE, FlightLog, LoggedInput, logged_steps, read_inputs, read_run
-from uavm_sitl.contracts.geodesy import Home, parse_home
 from firmware_sim.io.mavlink.link import InputPoller, LinkConfig, MavlinkLink
 from firmware_sim.io.mavlink.messages import BUILDERS, DEFAULT_INTERVALS_US, TelemetrySource, statustext_messages
 from firmware_sim.io.mavlink.mission_service import MissionService, mission_item_reached_message
 from firmware_sim.io.mavlink.offboard import parse_local_ned
 from firmware_sim.io.mavlink.params_service import ParamsService
 from firmware_sim.io.mavlink.replies import answer_ftp, answer_timesync
-from uavm_sitl.contracts.protocol.signing import SignatureCheck, load_key, parse_policy
 from firmware_sim.io.mavlink.signing_state import SigningState
 from firmware_sim.io.mavlink.signing_state import default_path as default_state_path
 from firmware_sim.io.mavlink.telemetry import TelemetryScheduler
-from firmware_sim.core.land_detector import LandDetector, LandDetectorParams, LandState
-from firmware_sim.core.arm_poses import X_E_INITIAL, X_E_STOWED
-from firmware_sim.core.model import load_model
-from firmware_sim.core.vehicle import Vehicle
 from firmware_sim.io.zenoh_publisher import ZENOH_MODES, ZenohPublisher, ZenohSettings, check_settings, open_publisher
 from uavm_sitl.contracts.errors import ProtocolError, SimulationError, UavmError
+from uavm_sitl.contracts.geodesy import Home, parse_home
 from uavm_sitl.contracts.params import ParamSet, parse_assignments
-from uavm_sitl.transport.ports import zenoh_endpoint
 from uavm_sitl.contracts.protocol.dialect import load_dialect
+from uavm_sitl.contracts.protocol.signing import SignatureCheck, load_key, parse_policy
+from uavm_sitl.transport.ports import zenoh_endpoint
 
 GCS_LOCAL_BASE = 18570
 GCS_REMOTE_PORT = 14550
@@ -109,7 +117,7 @@ class NodeConfig:
     signing_key: bytes | None = field(default=None, repr=False)  # never printed
     signing_require: frozenset[str] = frozenset({"gcs"})
     signing_state: Path | None = None  # the signing stream table's file (io.mavlink.signing_state); None: memory only
-    zenoh: ZenohSettings = ZenohSettings()  # peer on tcp/127.0.0.1:7447+N (zenoh_settings); 'off': no zenoh
+    zenoh: ZenohSettings = ZenohSettings()  # noqa: RUF009 - frozen, shared safely; peer on tcp/127.0.0.1:7447+N (zenoh_settings); 'off': no zenoh
 
     @property
     def system_id(self) -> int:
@@ -361,9 +369,7 @@ class Node:
             return
         if kind in _COMMANDS:
             self.commands.handle(link, msg)
-        elif self.missions.handle(link, msg):
-            pass
-        elif self.params_service.handle(link, msg):
+        elif self.missions.handle(link, msg) or self.params_service.handle(link, msg):
             pass
         elif kind == "SET_POSITION_TARGET_LOCAL_NED":
             self._refusing(lambda: self.commander.offboard_setpoint(parse_local_ned(msg, self.commander.target)))
@@ -591,7 +597,7 @@ def _addressed_systems(entries: list[LoggedInput]) -> set[int]:
     for entry in entries:
         try:
             messages = decoder.parse_buffer(entry.frame) or []
-        except Exception:  # noqa: BLE001 - a frame this decoder cannot read says nothing about its target
+        except Exception:
             continue
         systems.update(t for m in messages if (t := getattr(m, "target_system", 0)))
     return systems

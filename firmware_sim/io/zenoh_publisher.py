@@ -206,7 +206,7 @@ class ZenohPublisher:
         try:
             for kind in Kind:
                 self._publishers[kind] = _declare_publisher(self._session, key_of(kind, sysid), kind)
-        except Exception as exc:  # noqa: BLE001 - zenoh raises ZError and others; all are startup errors
+        except Exception as exc:
             self._session.close()
             raise UavmError(f"zenoh: cannot declare the publishers: {exc}") from None
         self._pending = 0  # steps added since the last flush
@@ -258,7 +258,7 @@ class ZenohPublisher:
                 continue
             try:
                 self._publishers[kind].put(payload)
-            except Exception:  # noqa: BLE001 - zenoh failing must not take the vehicle down; logged loudly
+            except Exception:
                 self._failed(kind)
         waited = time.monotonic() - started
         if waited >= SLOW_FLUSH_S:  # BLOCK at work: say why the simulation stood still
@@ -275,7 +275,7 @@ class ZenohPublisher:
             for publisher in self._publishers.values():
                 publisher.undeclare()
             self._session.close()
-        except Exception:  # noqa: BLE001 - closing must not hide the vehicle's own exit status
+        except Exception:
             _log.exception("zenoh: error while closing the session")
 
     def _failed(self, kind: Kind) -> None:
@@ -354,7 +354,7 @@ def _open_session(settings: ZenohSettings, sysid: int = 1) -> tuple[Any, str | N
     if settings.mode == "client":
         try:
             return _open(zenoh, settings, None, sysid), None
-        except Exception as exc:  # noqa: BLE001 - zenoh.ZError, re-raised as a user error
+        except Exception as exc:
             who = "" if settings.access is None or settings.access.vehicle is None else (
                 f" (refused as user {settings.access.vehicle.user!r}? the router's dictionary must hold the vehicle's password)")
             raise UavmError(f"zenoh: cannot connect to {settings.connect}: {exc}{who}") from None
@@ -362,7 +362,7 @@ def _open_session(settings: ZenohSettings, sysid: int = 1) -> tuple[Any, str | N
     for i, endpoint in enumerate(candidates):
         try:
             return _open(zenoh, settings, endpoint, sysid), endpoint
-        except Exception as exc:  # noqa: BLE001 - zenoh.ZError, re-raised as a user error
+        except Exception as exc:
             if i + 1 < len(candidates) and "in use" in str(exc):
                 continue  # the probed port was taken in between: try another
             via = "" if settings.connect is None else f" connected to {settings.connect}"

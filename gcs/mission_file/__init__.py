@@ -96,23 +96,22 @@ from gcs.mission_file.schema import (
 from gcs.mission_file.wire import (
     HomeLike,
 )
-from gcs.mission_file.writing import (
-    _num,
-    dump_mission,
-)
+from gcs.mission_file.writing import _num as _num  # the tests write numbers as the files do
+from gcs.mission_file.writing import dump_mission
 from uavm_sitl.contracts.protocol.mission_items import ItemFields, MavCmd, MavFrame
 
 __all__ = [
+    "FORMAT_VERSION",
+    "ITEM_TYPES",
+    "KINDS",
+    "SCHEMA",
     "DocPath",
     "EndEffector",
-    "FORMAT_VERSION",
     "Frame",
     "Hold",
     "HomeLike",
-    "ITEM_TYPES",
     "Item",
     "ItemFields",
-    "KINDS",
     "Land",
     "MavCmd",
     "MavFrame",
@@ -123,7 +122,6 @@ __all__ = [
     "PathPart",
     "PositionFrame",
     "ReturnToLaunch",
-    "SCHEMA",
     "Speed",
     "SpeedValue",
     "Takeoff",

@@ -34,6 +34,7 @@ from uavm_sitl.contracts.protocol.mission_items import (
 )
 from uavm_sitl.contracts.rotations import wrap_180
 
+
 def _nicest(approx: float, encode: Callable[[float], object], wire: object) -> float:
     """The shortest decimal rounding of ``approx`` that encodes to ``wire`` (else ``approx``)."""
     for digits in range(13):

@@ -168,7 +168,7 @@ def _check_items(plan: MissionPlan) -> None:
             if item.z is None and implied is None:
                 raise MissionValueError(where, "hold needs z: no takeoff, waypoint or hold before it gives the altitude")
             if item.z is not None and item.z == implied:
-                item = Hold(item.s, item.x, item.y, None, item.yaw_deg, item.autocontinue)
+                item = Hold(item.s, item.x, item.y, None, item.yaw_deg, item.autocontinue)  # noqa: PLW2901 - normalised in place
         normalised.append(item)
         landed_at = index if isinstance(item, (Land, ReturnToLaunch)) else (None if isinstance(item, Takeoff) else landed_at)
         implied = _altitude_after(plan, item, implied if not isinstance(item, Hold) or item.z is None else item.z)

@@ -116,7 +116,7 @@ def _item_ranges() -> dict[tuple[str, str], _Range]:
     out: dict[tuple[str, str], _Range] = {}
     for kind, ref in SCHEMA["$defs"]["item"]["properties"].items():
         for name, sub in _resolve(ref).get("properties", {}).items():
-            sub = _resolve(sub)
+            sub = _resolve(sub)  # noqa: PLW2901 - the reference, resolved
             if sub.get("type") == "number":
                 out[(kind, name)] = _range_of(sub)
     return out

@@ -27,6 +27,7 @@ from gcs.record.summary import summary_line
 from gcs.recording import RecordingWriter
 from uavm_sitl.contracts.errors import UavmError
 
+
 def register(subparsers: Any, common: argparse.ArgumentParser) -> None:
     """Add ``record``, and ``report`` as a pointer to ``uavm-sitl report``."""
     p = subparsers.add_parser(

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from typing import Any
 
+
 def summary_line(summary: dict[str, Any]) -> str:
     """The one-line summary printed at the end."""
     zenoh = summary["zenoh"]

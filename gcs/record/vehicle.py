@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 from uavm_sitl.contracts.protocol.enums import MavModeFlag
 
+
 @dataclass
 class ArmingWatch:
     """``--until-disarmed``: true once a HEARTBEAT says disarmed after one said armed."""

@@ -48,10 +48,10 @@ from typing import Any
 
 from firmware_sim.io.flight_log import read_state
 from tests.fuzz.fuzz_frames import IMPLEMENTED_COMMANDS, FrameGenerator
-from uavm_sitl.orchestration import testing
 from uavm_sitl.contracts.errors import UavmError
 from uavm_sitl.contracts.protocol.dialect import load_dialect
 from uavm_sitl.contracts.protocol.px4_modes import Px4Mode
+from uavm_sitl.orchestration import testing
 
 _d = load_dialect()
 #: Frames sent per millisecond of simulation time at most (the vehicle reads 8 datagrams per link per 1 ms step).
@@ -233,7 +233,7 @@ class _Monitor:
             self.parser.expected_length = _d.HEADER_LEN_V1 + 2
             try:
                 messages = self.parser.parse_buffer(data) or []
-            except Exception as exc:  # noqa: BLE001 -- the vehicle sent something our parser refuses: worth knowing
+            except Exception as exc:
                 self.report.problems.append(f"undecodable reply: {exc}")
                 continue
             for msg in messages:

@@ -14,10 +14,10 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
+from firmware_sim.core.arm_poses import X_E_INITIAL, X_E_STOWED
 from firmware_sim.core.control.compliance import pose_error
 from firmware_sim.core.control.uav import UavSetpoint
 from firmware_sim.core.land_detector import LandDetector, LandDetectorParams, LandState
-from firmware_sim.core.arm_poses import X_E_INITIAL, X_E_STOWED
 from firmware_sim.core.model import UavmModel, load_model
 from firmware_sim.core.vehicle import Vehicle, VehicleSetpoint
 from uavm_sitl.contracts.params import ParamSet

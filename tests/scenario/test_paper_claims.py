@@ -80,7 +80,7 @@ def test_wall_contact_push_back_loss_and_regain(wall: tuple[RunResult, dict[str,
 
 def test_wall_balancing_attitude_is_a_pitch(wall: tuple[RunResult, dict[str, Any]]) -> None:
     # The wall pushes along -x of {g}: only a pitch (about y) can tilt the thrust against it.
-    result, m = wall
+    _result, m = wall
     assert m["final_pitch_rad"] > 5e-3
     assert abs(m["final_roll_rad"]) < 0.2 * m["final_pitch_rad"]
 
@@ -90,7 +90,7 @@ def test_springs_arm_stays_in_its_workspace(springs: tuple[RunResult, dict[str, 
 
 
 def test_springs_port_energy_never_exceeds_the_stored_energy(springs: tuple[RunResult, dict[str, Any]]) -> None:
-    result, m = springs
+    _result, m = springs
     assert m["initial_port_energy_J"] == pytest.approx(12.125)
     assert m["max_port_energy_J"] <= m["initial_port_energy_J"]
     assert m["min_E_obs_z_margin_J"] >= -1e-6 and m["min_E_obs_w_margin_J"] >= -1e-6

@@ -17,9 +17,9 @@ from typing import Any
 import pytest
 from pymavlink import mavutil
 
+from uavm_sitl.contracts.protocol.dialect import install_for_mavutil
 from uavm_sitl.orchestration import testing
 from uavm_sitl.transport import ports
-from uavm_sitl.contracts.protocol.dialect import install_for_mavutil
 
 # The vehicle's own dialect (common.xml + UAVM_* messages), so clients decode UAVM_EE_STATE & co.
 mavutil.set_dialect(install_for_mavutil())

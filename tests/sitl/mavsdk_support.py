@@ -51,8 +51,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any, Generic, Self, TypeVar
 
-from uavm_sitl.transport import ports
 from uavm_sitl.contracts.params import PARAMETERS
+from uavm_sitl.transport import ports
 
 if TYPE_CHECKING:  # MAVSDK is imported where it is used, so the vehicle helpers work without it
     from mavsdk.asyncio import Configuration, Mavsdk, System

@@ -25,9 +25,9 @@ from typing import IO, Any
 import pytest
 from pymavlink import mavutil
 
-from uavm_sitl.transport import ports
 from uavm_sitl.contracts.protocol.dialect import install_for_mavutil
 from uavm_sitl.orchestration.testing import vehicle_command
+from uavm_sitl.transport import ports
 
 WALL = {"env": "wall", "params": {"ENV_WALL_X": 0.28}}  # the end-effector starts 2 cm into the wall (20 N)
 # The paper's Task 1 set-point, 30 cm beyond the wall: the end-effector that starts in contact (and would bounce

@@ -39,15 +39,14 @@ import pytest
 from mcap.reader import make_reader
 from pymavlink import mavutil
 
-from gcs.cli import main as gcs_main
-from uavm_sitl.orchestration.cli import main as sitl_main
 from gcs.recording import JOIN_SETTLE_SAMPLES, read_recording
-from uavm_sitl.orchestration import testing
-from uavm_sitl.transport import ports
 from uavm_sitl.contracts.params import ParamSet
+from uavm_sitl.orchestration import testing
+from uavm_sitl.orchestration.cli import main as sitl_main
 from uavm_sitl.orchestration.report import compute_metrics
 from uavm_sitl.orchestration.scenarios import SetpointChange, get_scenario
 from uavm_sitl.orchestration.simulate import run_scenario
+from uavm_sitl.transport import ports
 
 from .conftest import Sim, start_sim, stop_sim
 

@@ -27,8 +27,8 @@ from mavsdk.asyncio.plugins.mission_raw import MissionItem, MissionRawAsync
 from mavsdk.asyncio.plugins.offboard import OffboardAsync, PositionNedYaw
 from mavsdk.asyncio.plugins.telemetry import FlightMode, LandedState
 
-from uavm_sitl.contracts.geodesy import Home
 from firmware_sim.core.arm_poses import X_E_INITIAL
+from uavm_sitl.contracts.geodesy import Home
 from uavm_sitl.contracts.params import PARAMETERS
 from uavm_sitl.contracts.protocol.dialect import dialect_xml_text
 

@@ -24,7 +24,6 @@ from firmware_sim.core.flight.mission import (
     Mission,
     MissionItem,
 )
-from uavm_sitl.contracts.geodesy import Home
 from firmware_sim.io.mavlink.link import LinkConfig, MavlinkLink
 from firmware_sim.io.mavlink.mission_service import (
     MissionService,
@@ -34,8 +33,9 @@ from firmware_sim.io.mavlink.mission_service import (
     px4_mission_status,
 )
 from uavm_sitl.contracts.errors import ProtocolError
-from uavm_sitl.contracts.protocol.enums import MissionState
+from uavm_sitl.contracts.geodesy import Home
 from uavm_sitl.contracts.protocol.dialect import load_dialect
+from uavm_sitl.contracts.protocol.enums import MissionState
 from uavm_sitl.contracts.protocol.mission_items import ItemFields
 
 d = load_dialect()

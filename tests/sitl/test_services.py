@@ -7,11 +7,11 @@ import math
 import pytest
 
 from firmware_sim.core.flight.setpoint import checked_setpoint
+from firmware_sim.core.model import UavmModel
+from firmware_sim.core.vehicle import Vehicle
 from firmware_sim.io.mavlink.live_params import apply_live
 from firmware_sim.io.mavlink.replies import ftp_nak_payload
 from firmware_sim.io.mavlink.telemetry import TelemetryScheduler
-from firmware_sim.core.model import UavmModel
-from firmware_sim.core.vehicle import Vehicle
 from uavm_sitl.contracts.errors import ParameterError, ProtocolError
 from uavm_sitl.contracts.params import PARAMETERS, ParamSet
 

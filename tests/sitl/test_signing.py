@@ -9,8 +9,8 @@ from typing import Any
 import pytest
 from pymavlink import mavutil
 
-from uavm_sitl.contracts.protocol.signing import signing_timestamp
 from uavm_sitl.contracts.params import PARAMETERS
+from uavm_sitl.contracts.protocol.signing import signing_timestamp
 
 from .conftest import Sim, start_sim, stop_sim
 

@@ -123,7 +123,7 @@ def test_a_signed_frame_from_before_a_restart_is_refused_after_it(tmp_path: Path
         now = signing_timestamp()
         ahead = now + 30 * SECOND  # a sender whose clock runs 30 s ahead of the vehicle's
         captured = [_arm_frame(sim, True, now), _arm_frame(sim, True, ahead, link_id=5)]
-        for frame, disarm in zip(captured, [_arm_frame(sim, False, now + 1), _arm_frame(sim, False, ahead + 1, link_id=5)]):
+        for frame, disarm in zip(captured, [_arm_frame(sim, False, now + 1), _arm_frame(sim, False, ahead + 1, link_id=5)], strict=False):
             _taken(sim, frame, armed=True)
             _taken(sim, disarm, armed=False)
         sim.proc.send_signal(stop)
@@ -139,7 +139,7 @@ def test_a_signed_frame_from_before_a_restart_is_refused_after_it(tmp_path: Path
     finally:
         stop_sim(again)
     assert "signing state" in first_start and "not found (first start" in first_start
-    floor, streams = read_state(key_file.with_name(f"key.sysid{sim.sysid}.timestamps"))  # the default: beside the key
+    _floor, streams = read_state(key_file.with_name(f"key.sysid{sim.sysid}.timestamps"))  # the default: beside the key
     assert streams[(5, 245, 190)] >= ahead + 1 and streams[(0, 245, 190)] >= fresh  # written before they were taken
 
 

@@ -31,11 +31,10 @@ import pytest
 import zenoh
 from pymavlink import mavutil
 
-from firmware_sim.io.node import Node, config_from_args, main
 from firmware_sim.core.vehicle import StepRecord
+from firmware_sim.io.node import Node, config_from_args, main
 from firmware_sim.io.zenoh_publisher import ZenohPublisher, ZenohSettings
 from uavm_sitl.contracts.errors import UavmError
-from uavm_sitl.transport.ports import Layout, free_layout, udp_port_free
 from uavm_sitl.contracts.protocol.zenoh_schema import (
     CommandWrenchSample,
     Kind,
@@ -46,6 +45,7 @@ from uavm_sitl.contracts.protocol.zenoh_schema import (
     fields_of,
     vehicle_keys,
 )
+from uavm_sitl.transport.ports import Layout, free_layout, udp_port_free
 from uavm_sitl.transport.zenoh_client import CHANNEL_PUTS, TelemetryStream, open_session, subscribe
 
 from .conftest import READY_TIMEOUT_S, WALL_SAFETY_S

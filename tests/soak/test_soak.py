@@ -18,9 +18,9 @@ from pathlib import Path
 import pytest
 
 from gcs.mission_file import parse_mission
-from uavm_sitl.orchestration.cli import main
 from uavm_sitl.contracts.errors import UavmError
 from uavm_sitl.contracts.stream_rates import DEFAULT_RATES_HZ
+from uavm_sitl.orchestration.cli import main
 from uavm_sitl.orchestration.soak import (
     RateTracker,
     SeqTracker,

@@ -34,11 +34,11 @@ from pathlib import Path
 import pytest
 
 from firmware_sim.io.flight_log import read_inputs
-from uavm_sitl.contracts.protocol.signing import load_key
 from firmware_sim.io.node import main as vehicle_main
 from gcs.cli import main as gcs_main
-from uavm_sitl.orchestration.cli import main as sitl_main
 from uavm_sitl.contracts.errors import UavmError
+from uavm_sitl.contracts.protocol.signing import load_key
+from uavm_sitl.orchestration.cli import main as sitl_main
 
 PARAMS_OK = "UAV_DZ: 250.0\nCOM_DL_LOSS_T: 5\nMIS_TAKEOFF_ALT: 3.0\n"
 MISSION_OK = 'version: 1\nname: "bad-file test"\nitems:\n  - takeoff: {alt: 3}\n  - waypoint: {x: 2, y: 0, z: 3}\n  - land: {}\n'

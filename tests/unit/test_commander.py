@@ -26,7 +26,7 @@ class FakeSensed:  # the fields the commander reads
 
 
 class AcceptAll:
-    def check(self, x_e, q_m):  # noqa: ANN001, ANN201 - the EndEffectorLimits interface
+    def check(self, x_e, q_m):
         return np.asarray(x_e, dtype=float)
 
 

@@ -173,5 +173,5 @@ def test_uav_controller_matches_the_matrix_form_of_the_paper(seed: int) -> None:
     expected = _reference_update(gains, state, setpoint, ctrl.w_ref.copy(), ctrl.position_integral.copy())
     cmd = ctrl.update(state, setpoint, DT)
     assert cmd.f_th == pytest.approx(expected[0], rel=1e-12, abs=1e-9)
-    for got, want in zip((cmd.tau_uav, cmd.v_tilde, cmd.w_tilde, ctrl.w_ref), expected[1:]):
+    for got, want in zip((cmd.tau_uav, cmd.v_tilde, cmd.w_tilde, ctrl.w_ref), expected[1:], strict=False):
         assert np.allclose(got, want, rtol=1e-12, atol=1e-9)

@@ -16,8 +16,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from uavm_sitl.contracts.geodesy import Home
-from uavm_sitl.contracts.limits import EE_MAX_PITCH, EE_MAX_ROLL_YAW
 from gcs import commands_logic as cl
 from gcs import mission_file as mf
 from gcs.commands_view import (
@@ -29,6 +27,8 @@ from gcs.commands_view import (
 )
 from gcs.link import StatusTexts, Text, reason_of
 from uavm_sitl.contracts.errors import ParameterError, UavmError
+from uavm_sitl.contracts.geodesy import Home
+from uavm_sitl.contracts.limits import EE_MAX_PITCH, EE_MAX_ROLL_YAW
 from uavm_sitl.contracts.params import PARAMETERS, ParamSet, parse_param_text
 from uavm_sitl.contracts.protocol import frames
 

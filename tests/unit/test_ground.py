@@ -9,10 +9,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from firmware_sim.core.arm_poses import STOWED_ARM_Q, X_E_INITIAL, X_E_STOWED
 from firmware_sim.core.control.compliance import pose_error
 from firmware_sim.core.control.uav import UavSetpoint
 from firmware_sim.core.dynamics import DragCoefficients, Dynamics
-from firmware_sim.core.arm_poses import STOWED_ARM_Q, X_E_INITIAL, X_E_STOWED
 from firmware_sim.core.ground import GearParams, Ground, rest_pose
 from firmware_sim.core.model import (
     ARM_LINK_RADIUS,
@@ -23,10 +23,10 @@ from firmware_sim.core.model import (
     solve_arm_ik,
     uav_pose,
 )
-from uavm_sitl.contracts.rotations import matrix_from_rpy
 from firmware_sim.core.vehicle import Vehicle, VehicleSetpoint
 from uavm_sitl.contracts.errors import ScenarioError
 from uavm_sitl.contracts.params import ParamSet
+from uavm_sitl.contracts.rotations import matrix_from_rpy
 
 PARAMS = ParamSet()
 GEAR = GearParams.from_params(PARAMS)
@@ -227,7 +227,7 @@ def test_resting_vehicle_stays_put_for_5_s(uavm: UavmModel) -> None:
         depth.append(-min(vehicle.ground.heights(*uav_pose(vehicle.q))))  # type: ignore[union-attr]
         energy.append(_energy(vehicle))
         assert record.gear_contact and record.f_th == 0.0
-    assert 3e-3 < min(depth) and max(depth) < 6e-3  # static penetration m g / (4 k_n) = 4.2 mm
+    assert min(depth) > 3e-3 and max(depth) < 6e-3  # static penetration m g / (4 k_n) = 4.2 mm
     assert np.abs(vehicle.q[:3] - start[:3]).max() < 1e-6  # no drift, no slide
     assert np.abs(vehicle.q[3:7] - start[3:7]).max() < 1e-6
     assert max(energy) - e0 < 1e-6  # the energy never grows

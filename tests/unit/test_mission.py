@@ -27,8 +27,8 @@ from firmware_sim.core.flight.mission import (
     validate_mission,
     xy_scale,
 )
-from uavm_sitl.contracts.geodesy import Home
 from uavm_sitl.contracts.errors import ProtocolError
+from uavm_sitl.contracts.geodesy import Home
 from uavm_sitl.contracts.protocol.enums import MavMissionResult
 from uavm_sitl.contracts.protocol.mission_items import (
     INT32_MAX,

@@ -21,7 +21,6 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from firmware_sim.core.flight import mission as vehicle_mission
-from uavm_sitl.contracts.geodesy import Home
 from gcs import mission_file as mf
 from gcs.mission_file import (
     EndEffector,
@@ -45,6 +44,7 @@ from gcs.mission_file import (
 )
 from uavm_sitl.contracts import limits
 from uavm_sitl.contracts.errors import UavmError
+from uavm_sitl.contracts.geodesy import Home
 from uavm_sitl.contracts.params import PARAMETERS
 from uavm_sitl.contracts.protocol import mission_items as shared_items
 from uavm_sitl.orchestration.scenarios import get_scenario

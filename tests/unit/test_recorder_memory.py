@@ -258,7 +258,7 @@ class _OpenSubscription:
 def test_a_subscription_superseded_while_it_opened_is_closed_without_the_feeds_lock(monkeypatch: pytest.MonkeyPatch) -> None:
     """Closing waits for a held-back callback, that callback for the writer, and the writer, resubscribing
     after another vehicle restart, for the feed's lock: closed under the lock, the three waited for ever."""
-    import uavm_sitl.transport.zenoh_client as zenoh_client
+    from uavm_sitl.transport import zenoh_client
 
     opened: list[str] = []
     superseded = _HeldSubscription()

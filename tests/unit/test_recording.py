@@ -25,9 +25,7 @@ from pymavlink import mavutil
 
 from firmware_sim.core.control.compliance import ComplianceController, ComplianceGains
 from firmware_sim.core.kinematics import transform_T
-from uavm_sitl.contracts.rotations import matrices_from_rpy, matrix_from_rpy, rate_map, rpy_rates, wrap_pi_array
 from gcs.cli import main as gcs_main
-from uavm_sitl.orchestration.cli import main as sitl_main
 from gcs.record import ArmingWatch, output_paths, parse_rates, summary_line
 from gcs.recording import (
     JOIN_SETTLE_SAMPLES,
@@ -45,6 +43,18 @@ from gcs.recording import (
     zenoh_schema,
     zenoh_topic,
 )
+from uavm_sitl.contracts.errors import UavmError
+from uavm_sitl.contracts.params import ParamSet
+from uavm_sitl.contracts.protocol import frames
+from uavm_sitl.contracts.protocol.dialect import install_for_mavutil, load_dialect
+from uavm_sitl.contracts.protocol.zenoh_schema import (
+    CommandWrenchSample,
+    Kind,
+    PassivitySample,
+    WrenchSample,
+)
+from uavm_sitl.contracts.rotations import matrices_from_rpy, matrix_from_rpy, rate_map, rpy_rates, wrap_pi_array
+from uavm_sitl.orchestration.cli import main as sitl_main
 from uavm_sitl.orchestration.recording_report import (
     Gains,
     SetpointChange,
@@ -55,16 +65,6 @@ from uavm_sitl.orchestration.recording_report import (
     origin_row,
     solve_ee_setpoint,
     window_end,
-)
-from uavm_sitl.contracts.errors import UavmError
-from uavm_sitl.contracts.params import ParamSet
-from uavm_sitl.contracts.protocol import frames
-from uavm_sitl.contracts.protocol.dialect import install_for_mavutil, load_dialect
-from uavm_sitl.contracts.protocol.zenoh_schema import (
-    CommandWrenchSample,
-    Kind,
-    PassivitySample,
-    WrenchSample,
 )
 from uavm_sitl.orchestration.scenarios import get_scenario
 
@@ -345,8 +345,10 @@ def test_a_setpoint_change_is_placed_at_the_step_it_acted_from() -> None:
 
 def test_hermite_is_exact_for_cubics_and_holds_outside() -> None:
     t = np.array([0.0, 0.02, 0.05, 0.06])
-    f = lambda x: 2.0 * x**3 - x**2 + 0.5 * x + 1.0
-    df = lambda x: 6.0 * x**2 - 2.0 * x + 0.5
+    def f(x):
+        return 2.0 * x**3 - x**2 + 0.5 * x + 1.0
+    def df(x):
+        return 6.0 * x**2 - 2.0 * x + 0.5
     grid = np.linspace(-0.01, 0.07, 81)
     got = hermite(t, f(t), df(t), grid)[:, 0]
     inside = (grid >= 0) & (grid <= 0.06)

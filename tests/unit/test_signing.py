@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from uavm_sitl.contracts.protocol.signing import SignatureCheck, load_key, parse_policy, signing_timestamp
 from uavm_sitl.contracts.errors import UavmError
 from uavm_sitl.contracts.protocol.dialect import load_dialect
+from uavm_sitl.contracts.protocol.signing import SignatureCheck, load_key, parse_policy, signing_timestamp
 
 KEY = hashlib.sha256(b"secret").digest()
 

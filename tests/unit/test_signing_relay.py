@@ -20,7 +20,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from uavm_sitl.contracts.protocol.signing import SignatureCheck
 from gcs import endpoints, signing_relay
 from gcs.endpoints import Endpoint, parse_connect
 from gcs.errors import NoVehicle
@@ -36,6 +35,7 @@ from gcs.signing_relay import (
 )
 from uavm_sitl.contracts.errors import UavmError
 from uavm_sitl.contracts.protocol.dialect import load_dialect
+from uavm_sitl.contracts.protocol.signing import SignatureCheck
 
 KEY = hashlib.sha256(b"correct horse battery staple").digest()
 OTHER = hashlib.sha256(b"wrong").digest()
@@ -128,7 +128,7 @@ def test_any_bytes_are_split_without_error_and_nothing_is_invented(data: bytes) 
 
 # --- outbound: client -> vehicle ---------------------------------------------------------------
 def test_the_crc_extra_table_is_the_dialects() -> None:
-    assert CRC_EXTRAS == {msg_id: cls.crc_extra for msg_id, cls in load_dialect().mavlink_map.items()}
+    assert {msg_id: cls.crc_extra for msg_id, cls in load_dialect().mavlink_map.items()} == CRC_EXTRAS
     assert {56000, 56001, 56002} <= set(CRC_EXTRAS)  # the UAVM_* messages
 
 

@@ -16,10 +16,10 @@ import pytest
 
 from firmware_sim.core.land_detector import LandDetector, LandDetectorParams, LandState
 from firmware_sim.io.mavlink.link import InputPoller, LinkConfig, MavlinkLink
-from uavm_sitl.contracts.protocol.signing import signing_timestamp
-from uavm_sitl.contracts.rotations import quaternion_rows
 from uavm_sitl.contracts.params import ParamSet
 from uavm_sitl.contracts.protocol.dialect import load_dialect
+from uavm_sitl.contracts.protocol.signing import signing_timestamp
+from uavm_sitl.contracts.rotations import quaternion_rows
 
 M = load_dialect()
 

@@ -125,7 +125,7 @@ class LimitedLoader(yaml.SafeLoader):
         self._expanded: dict[int, int] = {}  # id(anchored node) -> values it expands to
         self._pending: tuple[yaml.Node, yaml.Node] | None = None  # the top-level entry not yet handed over
 
-    def fetch_flow_collection_start(self, TokenClass: Any) -> None:  # noqa: N803 - PyYAML's signature
+    def fetch_flow_collection_start(self, TokenClass: Any) -> None:
         # the scanner looks ahead over every open flow level for each token: 1,000 '[' cost it ~1 s
         if self.flow_level >= MAX_NESTING:
             raise FileLimitError(f"nested more than {MAX_NESTING} levels deep", self.get_mark().line + 1)

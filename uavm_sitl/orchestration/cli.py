@@ -109,7 +109,7 @@ def _cmd_model(args: argparse.Namespace) -> int:
     print(f"total mass:  {uavm.total_mass:.3f} kg (UAV 37.6 kg + arm and tool)")
     print(f"CoM in {{f}}:  [{com[0]:+.4f}, {com[1]:+.4f}, {com[2]:+.4f}] m at x_e(0) = {X_E_INITIAL.tolist()}")
     print("joint limits:")
-    for name, lo, hi, q in zip(uavm.arm_joint_names, uavm.arm_lower, uavm.arm_upper, q_m):
+    for name, lo, hi, q in zip(uavm.arm_joint_names, uavm.arm_lower, uavm.arm_upper, q_m, strict=False):
         print(f"  {name}: [{math.degrees(lo):+7.1f}, {math.degrees(hi):+7.1f}] deg   at x_e(0): {math.degrees(q):+7.2f} deg")
     return 0
 

@@ -39,9 +39,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
-from uavm_sitl.transport import ports
 from uavm_sitl.contracts.errors import UavmError
 from uavm_sitl.contracts.params import ParamSet
+from uavm_sitl.transport import ports
 
 #: Wall seconds a vehicle may take to print its readiness line (it imports Pinocchio and builds the dialect).
 READY_TIMEOUT_S = 30.0
@@ -167,7 +167,7 @@ def _start_once(settings: dict[str, Any], where: tuple[ports.Layout, int] | None
     else:
         layout, api_port = where
     cmd = vehicle_command(layout, api_port, **settings)
-    stderr = tempfile.TemporaryFile(mode="w+")  # a file: a chatty vehicle never blocks on a full pipe
+    stderr = tempfile.TemporaryFile(mode="w+")  # noqa: SIM115 - a file (a chatty vehicle never blocks on a full pipe), closed with the vehicle
     process = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=stderr, text=True, env={**os.environ})
     try:
         line = _readiness_line(process, stderr)

@@ -91,7 +91,7 @@ def _session(listen: str, access: VehicleAccess | None, sysids: Iterable[int]) -
         settings = router_settings(listen, access, sysids, dictionary)
         try:
             session = zenoh.open(zenoh.Config.from_json5(json.dumps(settings)))
-        except Exception as exc:  # noqa: BLE001 - zenoh.ZError: e.g. the port is taken
+        except Exception as exc:
             raise UavmError(f"cannot start a Zenoh router on {listen}: {str(exc).split(' at /', 1)[0]}") from None
     try:
         yield session

@@ -109,7 +109,7 @@ def open_session(
     apply(conf, subscriber_entries(credentials))
     try:
         return zenoh.open(conf)
-    except Exception as exc:  # noqa: BLE001 - zenoh.ZError, re-raised as a user error
+    except Exception as exc:
         # zenoh says the same for a refused handshake as for nobody listening: name both causes
         why = (f" (refused as user {credentials.user!r}? check the password, or the vehicle's --zenoh-auth subscribers)"
                if credentials is not None else " (a vehicle with --zenoh-auth accepts only subscribers with credentials)")

@@ -393,7 +393,7 @@ def apply(conf: Any, entries: Mapping[str, Any]) -> Any:
     for path, value in entries.items():
         try:
             conf.insert_json5(path, json.dumps(value))
-        except Exception as exc:  # noqa: BLE001 - zenoh.ZError; its text may quote the value, so it is not shown
+        except Exception as exc:
             raise UavmError(f"zenoh refused the configuration entry {path} ({exc.__class__.__name__})") from None
     return conf
 

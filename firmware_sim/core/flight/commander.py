@@ -146,16 +146,12 @@ class Commander:
     @property
     def landing(self) -> bool:
         task = self._task
-        return (isinstance(task, Land) and task.descending or isinstance(task, ReturnToLaunch) and task.landing) and not task.done
+        return ((isinstance(task, Land) and task.descending) or (isinstance(task, ReturnToLaunch) and task.landing)) and not task.done
 
     @property
     def motors_on(self) -> bool:
         """Armed and asked to fly: a landed vehicle in hold or after landing keeps its rotors idle."""
-        if not self.armed:
-            return False
-        if self.landed and isinstance(self._task, (Hold, Land, ReturnToLaunch)):
-            return False
-        return True
+        return self.armed and not (self.landed and isinstance(self._task, (Hold, Land, ReturnToLaunch)))
 
     @property
     def failsafes(self) -> tuple[str, ...]:

@@ -74,8 +74,8 @@ from dataclasses import dataclass, field, replace
 from types import ModuleType
 from typing import TYPE_CHECKING
 
-from uavm_sitl.contracts.geodesy import Home
 from uavm_sitl.contracts.errors import ProtocolError
+from uavm_sitl.contracts.geodesy import Home
 from uavm_sitl.contracts.limits import EE_MAX_OFFSET_M, EE_MAX_PITCH, EE_MAX_ROLL_YAW
 from uavm_sitl.contracts.params import PARAMETERS
 from uavm_sitl.contracts.protocol import frames

@@ -54,11 +54,11 @@ from typing import Any, Protocol
 
 from firmware_sim.core.flight.commander import Commander
 from firmware_sim.core.flight.setpoint import Target, checked_setpoint
-from uavm_sitl.contracts.geodesy import Home
 from firmware_sim.io.mavlink.link import MavlinkLink
 from firmware_sim.io.mavlink.messages import BUILDERS
 from firmware_sim.io.mavlink.telemetry import TelemetryScheduler
 from uavm_sitl.contracts.errors import ProtocolError
+from uavm_sitl.contracts.geodesy import Home
 from uavm_sitl.contracts.protocol import frames
 from uavm_sitl.contracts.protocol.dialect import load_dialect
 from uavm_sitl.contracts.protocol.px4_modes import Px4Mode, mode_from_do_set_mode

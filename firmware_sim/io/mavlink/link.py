@@ -30,9 +30,9 @@ from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from uavm_sitl.contracts.protocol.signing import SignatureCheck, is_signed, signing_timestamp
 from uavm_sitl.contracts.errors import UavmError
 from uavm_sitl.contracts.protocol.dialect import load_dialect
+from uavm_sitl.contracts.protocol.signing import SignatureCheck, is_signed, signing_timestamp
 
 #: Datagrams read per link per control step (1 ms of simulation time).
 MAX_DATAGRAMS_PER_POLL = 8
@@ -239,7 +239,7 @@ class InputPoller:
         return self._read({fd for fd, _ in events})
 
     def _read(self, ready: set[int]) -> Iterator[tuple[MavlinkLink, list[Any]]]:
-        for link, fd in zip(self._links, self._fds):
+        for link, fd in zip(self._links, self._fds, strict=False):
             if fd in ready:
                 yield link, link.poll()
             else:

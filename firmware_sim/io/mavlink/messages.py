@@ -17,17 +17,17 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from firmware_sim.core.kinematics import Sensed
 from firmware_sim.core.battery import Battery
 from firmware_sim.core.flight.commander import Commander
-from firmware_sim.io.mavlink.clock import SimClock
-from uavm_sitl.contracts.geodesy import Home
-from firmware_sim.io.mavlink.mission_service import mission_current_message, px4_mission_status
-from uavm_sitl.contracts.rotations import mat3_vec
+from firmware_sim.core.kinematics import Sensed
 from firmware_sim.core.vehicle import StepRecord
+from firmware_sim.io.mavlink.clock import SimClock
+from firmware_sim.io.mavlink.mission_service import mission_current_message, px4_mission_status
+from uavm_sitl.contracts.geodesy import Home
 from uavm_sitl.contracts.protocol import frames
 from uavm_sitl.contracts.protocol.dialect import load_dialect
 from uavm_sitl.contracts.protocol.enums import MavAutopilot, MavModeFlag
+from uavm_sitl.contracts.rotations import mat3_vec
 from uavm_sitl.contracts.stream_rates import intervals_us_by_id
 
 _d = load_dialect()

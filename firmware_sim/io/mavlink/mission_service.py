@@ -68,9 +68,9 @@ from firmware_sim.core.flight.mission import (
     validate_mission,
     xy_scale,
 )
-from uavm_sitl.contracts.geodesy import Home
 from firmware_sim.io.mavlink.link import MavlinkLink
 from uavm_sitl.contracts.errors import ProtocolError
+from uavm_sitl.contracts.geodesy import Home
 from uavm_sitl.contracts.params import PARAMETERS
 from uavm_sitl.contracts.protocol.enums import MavMissionResult, MavMissionType, MissionMode, MissionState
 from uavm_sitl.contracts.protocol.mission_items import INT32_MAX, INT32_MIN, MAX_ITEMS

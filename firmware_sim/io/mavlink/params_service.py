@@ -28,9 +28,9 @@ from collections import deque
 from collections.abc import Callable
 from typing import Any
 
+from firmware_sim.core.vehicle import Vehicle
 from firmware_sim.io.mavlink.link import MavlinkLink
 from firmware_sim.io.mavlink.live_params import apply_live, start_only_reason
-from firmware_sim.core.vehicle import Vehicle
 from uavm_sitl.contracts.errors import ParameterError
 from uavm_sitl.contracts.params import PARAMETERS, ParamSet
 from uavm_sitl.contracts.protocol.dialect import load_dialect

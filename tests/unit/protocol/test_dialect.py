@@ -13,8 +13,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from uavm_sitl.contracts.protocol import dialect as dialect_mod
 from uavm_sitl.contracts.errors import ProtocolError
+from uavm_sitl.contracts.protocol import dialect as dialect_mod
 
 f32 = st.floats(width=32, allow_nan=False, allow_infinity=False)
 u8 = st.integers(0, 255)

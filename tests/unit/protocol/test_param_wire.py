@@ -9,9 +9,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from uavm_sitl.contracts.errors import ProtocolError
 from uavm_sitl.contracts.params import PARAMETERS
 from uavm_sitl.contracts.protocol import param_codec as pc
-from uavm_sitl.contracts.errors import ProtocolError
 from uavm_sitl.contracts.protocol.param_wire import received_raw_value, with_raw_value
 
 INT32 = st.integers(-(2**31), 2**31 - 1)

@@ -8,8 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from uavm_sitl.contracts.errors import UavmError
-from uavm_sitl.contracts.errors import UnknownModeError
+from uavm_sitl.contracts.errors import UavmError, UnknownModeError
 from uavm_sitl.contracts.protocol.enums import MavModeFlag
 from uavm_sitl.contracts.protocol.px4_modes import (
     Px4Mode,

@@ -12,7 +12,7 @@ def test_every_default_stream_is_a_message_the_vehicle_builds(dialect: ModuleTyp
     by_id = intervals_us_by_id(dialect)
     assert [dialect.mavlink_map[i].msgname for i in by_id] == list(DEFAULT_RATES_HZ)
     assert set(by_id) <= set(BUILDERS)
-    assert DEFAULT_INTERVALS_US == by_id
+    assert by_id == DEFAULT_INTERVALS_US
 
 
 def test_an_interval_is_the_rounded_period() -> None:

@@ -215,7 +215,7 @@ def install_for_mavutil() -> str:
     so this sets ``MAVLINK20=1``. Note that ``mavutil``'s dialect is global to the process.
     """
     module = load_dialect()
-    import pymavlink.dialects.v20 as v20
+    from pymavlink.dialects import v20
 
     sys.modules[f"pymavlink.dialects.v20.{DIALECT_NAME}"] = module
     setattr(v20, DIALECT_NAME, module)

@@ -113,13 +113,13 @@ def quaternion_from_matrix(rotation: ArrayLike) -> Quat:
         s = 2.0 * math.sqrt(1.0 + trace)
         q = (0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s)
     else:
-        i, j, l = (k - 1, k % 3, (k + 1) % 3)
-        s = 2.0 * math.sqrt(1.0 + m[i, i] - m[j, j] - m[l, l])
+        i, j, n = (k - 1, k % 3, (k + 1) % 3)
+        s = 2.0 * math.sqrt(1.0 + m[i, i] - m[j, j] - m[n, n])
         v = [0.0, 0.0, 0.0]
         v[i] = 0.25 * s
         v[j] = (m[j, i] + m[i, j]) / s
-        v[l] = (m[l, i] + m[i, l]) / s
-        q = ((m[l, j] - m[j, l]) / s, v[0], v[1], v[2])
+        v[n] = (m[n, i] + m[i, n]) / s
+        q = ((m[n, j] - m[j, n]) / s, v[0], v[1], v[2])
     return _canonical(q)
 
 

@@ -27,7 +27,6 @@ from enum import IntEnum
 from uavm_sitl.contracts.errors import UnknownModeError
 from uavm_sitl.contracts.protocol.enums import MavModeFlag
 
-
 # PX4 px4_custom_mode.h
 MAIN_POSCTL = 3
 MAIN_AUTO = 4

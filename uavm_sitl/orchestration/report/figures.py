@@ -30,7 +30,7 @@ def plot_scenario(scenario: Scenario, series: dict[str, Array], path: Path) -> N
     rows = _ROWS[scenario.environment]
     fig, axes = plt.subplots(len(rows), 1, figsize=(8, 2.1 * len(rows)), sharex=True)
     t = series["t_s"]
-    for ax, row in zip(axes, rows):
+    for ax, row in zip(axes, rows, strict=False):
         row(ax, t, series, scenario)
         ax.grid(True, alpha=0.3)
         ax.legend(loc="upper right", fontsize=7, ncol=3)
