@@ -91,7 +91,8 @@ DEFAULT_FLUSH_S = 1.0
 DEFAULT_EXIT_SILENCE_S = 2.0
 #: After --duration is reached, wait this long (wall) for the Zenoh samples of the recorded span.
 ZENOH_CATCH_UP_S = 1.0
-#: Items waiting to be written before the Zenoh subscriber holds the vehicle back (its puts block):
+#: Items waiting to be written before the Zenoh subscriber holds the vehicle back (``--zenoh-delivery block``;
+#: with the default ``drop`` the vehicle drops what the recorder has no room for, counted as dropped):
 #: ~1 MiB of samples, 0.2 s of wall time at --speed max (see :class:`Inbox`).
 INBOX_LIMIT = 2_000
 #: The writer takes this many items at a time (its memory comes on top of the inbox's).

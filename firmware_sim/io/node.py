@@ -60,7 +60,7 @@ from firmware_sim.io.mavlink.telemetry import TelemetryScheduler
 from firmware_sim.core.land_detector import LandDetector, LandDetectorParams, LandState
 from firmware_sim.core.model import X_E_INITIAL, X_E_STOWED, load_model
 from firmware_sim.core.vehicle import Vehicle
-from firmware_sim.io.zenoh_publisher import ZENOH_MODES, ZenohPublisher, ZenohSettings, check_settings, open_publisher
+from firmware_sim.io.zenoh_publisher import DELIVERIES, ZENOH_MODES, ZenohPublisher, ZenohSettings, check_settings, open_publisher
 from uavm_sitl.contracts.errors import ProtocolError, SimulationError, UavmError
 from uavm_sitl.contracts.params import ParamSet, parse_assignments
 from uavm_sitl.transport.ports import zenoh_endpoint
@@ -424,6 +424,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--zenoh-wait", type=float, default=0.0, metavar="S",
                    help="before the first step, wait up to S wall seconds for a subscriber on every Zenoh key "
                         "(meanwhile a HEARTBEAT with state BOOT every wall second)")
+    p.add_argument("--zenoh-delivery", choices=DELIVERIES, default=None,
+                   help="drop: a subscriber that does not keep up loses samples (sequence gaps), never the vehicle "
+                   "its pace; block: lossless, a slow subscriber holds the vehicle back (default drop)")  # fmt: skip
     return p
 
 
@@ -448,7 +451,7 @@ def config_from_args(argv: Sequence[str] | None) -> NodeConfig:
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
         raise UavmError(f"--duration must be a positive number of seconds, got {args.duration}")
     load_params(params_file, overrides)  # validate here, so a bad file or --set fails before anything binds
-    zenoh = check_settings(args.zenoh_mode, args.zenoh_listen, args.zenoh_connect, args.zenoh_auth)
+    zenoh = check_settings(args.zenoh_mode, args.zenoh_listen, args.zenoh_connect, args.zenoh_auth, args.zenoh_delivery)
     return NodeConfig(
         instance=args.instance,
         speed=parse_speed(args.speed),

@@ -3,7 +3,7 @@
 Interface (used by :mod:`firmware_sim.io.node`):
 
 - :class:`ZenohSettings` and :func:`check_settings`: ``--zenoh-mode``,
-  ``--zenoh-listen``, ``--zenoh-connect``, ``--zenoh-auth``, validated without
+  ``--zenoh-listen``, ``--zenoh-connect``, ``--zenoh-auth``, ``--zenoh-delivery``, validated without
   importing zenoh (the access file is read and checked here, before anything binds).
 - :func:`open_publisher` (sysid, dT, settings, speed) -> :class:`ZenohPublisher`,
   or None when the mode is ``off`` (zenoh is then never imported). Raises
@@ -34,21 +34,34 @@ router, which enforces (``zenoh_security.router_config``). ``--zenoh-auth`` with
 a peer's ``--zenoh-connect`` is refused: the remote would not be authenticated,
 so the vehicle's ACL would send it nothing.
 
-Delivery. Publishers are declared reliable with congestion control BLOCK: a put
-waits for room in zenoh's transmission queue instead of dropping, so a
-subscriber receives every step. The price: a subscriber that does not keep up
-holds the vehicle's loop back once the loopback buffers are full (~13000 steps
-of single-step puts, ~100000 steps of batched ones); simulation time then
-advances at the subscriber's pace, and a flush that waited
-:data:`SLOW_FLUSH_S` or more is logged as a warning. The waits come in lumps
-(single puts waited 7.5 s for a subscriber reading at 60 % of the vehicle's
-rate), so :data:`BLOCK_CLOSE_S` raises zenoh's ``transport/link/tx/queue/
-congestion_control/block/wait_before_close`` from its 5 s default: a put that
-waits longer (a hung subscriber) makes zenoh close the link to that subscriber
-(an ERROR in zenoh's own log, ``RUST_LOG=error``) and the vehicle runs on.
-If the vehicle stops while a subscriber holds it back, what is still queued
-for that subscriber can be lost; a subscriber that keeps up receives every
-step through the last one.
+Delivery (``--zenoh-delivery``). ``drop`` (default): publishers are reliable
+with congestion control DROP, and a put never waits
+(:func:`~uavm_sitl.transport.zenoh_limits.queue_entries`): when a subscriber does
+not keep up, the samples its link has no room for are dropped, for that
+subscriber only, which it sees as gaps in the sequence numbers (``uavm-gcs
+record`` and ``monitor`` count them). A slow or stalled subscriber never holds
+the vehicle back: the control loop and the MAVLink links run at their pace
+(``tests/sitl/test_zenoh_limits.py``, in peer mode and through a router, whose
+forwarding never waits either). A subscriber that keeps up receives every
+step. The other publisher options are the same in both: priority DATA (the
+vehicle's only traffic), not express (express would send every put in a batch
+of its own: more system calls, and congestion sooner). ``block``: the lossless
+choice, for a recorder that needs every sample at ``--speed max``. Congestion
+control BLOCK: a put waits for room in zenoh's transmission queue, so a
+subscriber that does not keep up holds the vehicle's loop (and its MAVLink
+output) back once the loopback buffers are full (~13000 steps of single-step
+puts, ~100000 steps of batched ones); simulation time then advances at the
+subscriber's pace, and a flush that waited :data:`SLOW_FLUSH_S` or more is
+logged as a warning. The waits come in lumps (single puts waited 7.5 s for a
+subscriber reading at 60 % of the vehicle's rate), so :data:`BLOCK_CLOSE_S`
+raises zenoh's ``transport/link/tx/queue/congestion_control/block/
+wait_before_close`` from its 5 s default: a put that waits longer (a hung
+subscriber) makes zenoh close the link to that subscriber (an ERROR in zenoh's
+own log, ``RUST_LOG=error``) and the vehicle runs on. If the vehicle stops
+while a subscriber holds it back, what is still queued for that subscriber
+can be lost; a subscriber that keeps up receives every step through the last
+one. Either way the listener takes :func:`~uavm_sitl.transport.zenoh_limits.listener_entries`'
+limits, so idle connections cannot keep subscribers out.
 
 Batching, in simulation time. At ``--speed`` <= 1 every step is one put per key.
 Faster, :func:`batch_steps_for` puts ``N`` steps per payload, N chosen so that a
@@ -81,6 +94,7 @@ from uavm_sitl.contracts.protocol.zenoh_schema import (
     encoding_of,
     key_of,
 )
+from uavm_sitl.transport.zenoh_limits import listener_entries, queue_entries
 from uavm_sitl.transport.zenoh_security import (
     VehicleAccess,
     apply,
@@ -94,6 +108,9 @@ if TYPE_CHECKING:
 
 ZenohMode = Literal["peer", "client", "off"]
 ZENOH_MODES: tuple[ZenohMode, ...] = ("peer", "client", "off")
+Delivery = Literal["drop", "block"]
+#: drop: a subscriber that does not keep up loses samples; block: it holds the vehicle back (lossless).
+DELIVERIES: tuple[Delivery, ...] = ("drop", "block")
 DEFAULT_LISTEN = "tcp/127.0.0.1:0"  # loopback, a free port
 #: A batch spans at most this much wall time (s) when the loop is paced (--speed X).
 MAX_BATCH_WALL_S = 0.001
@@ -108,7 +125,7 @@ CONNECT_TIMEOUT_MS = 3000
 #: How long one put may wait for a subscriber that does not keep up before zenoh closes the
 #: link to it (s of wall time; zenoh's default is 5 s).
 BLOCK_CLOSE_S = 60.0
-#: A flush that waited this long (s of wall time) is logged: a subscriber is holding the vehicle back.
+#: A flush that waited this long (s of wall time) is logged with ``block``: a subscriber is holding the vehicle back.
 SLOW_FLUSH_S = 0.5
 
 _log = logging.getLogger("firmware_sim.zenoh")
@@ -122,14 +139,20 @@ class ZenohSettings:
     listen: str | None = None  # peer only; None: DEFAULT_LISTEN
     connect: str | None = None  # client: the router (required); peer: optional
     access: VehicleAccess | None = field(default=None, repr=False)  # --zenoh-auth; None: open to anyone
+    delivery: Delivery = "drop"  # --zenoh-delivery
 
 
 def check_settings(
-    mode: str, listen: str | None = None, connect: str | None = None, auth: Path | None = None
+    mode: str, listen: str | None = None, connect: str | None = None, auth: Path | None = None,
+    delivery: str | None = None,
 ) -> ZenohSettings:
     """Validated settings; UavmError saying what is wrong (nothing is opened here; ``auth`` is read and checked)."""
     if mode not in ZENOH_MODES:
         raise UavmError(f"--zenoh-mode must be one of {', '.join(ZENOH_MODES)}, got {mode!r}")
+    if delivery is not None and delivery not in DELIVERIES:
+        raise UavmError(f"--zenoh-delivery must be one of {', '.join(DELIVERIES)}, got {delivery!r}")
+    if mode == "off" and delivery is not None:
+        raise UavmError("--zenoh-delivery needs --zenoh-mode peer or client, not off")
     try:
         if listen is not None:
             check_endpoint(listen)
@@ -154,7 +177,7 @@ def check_settings(
         if mode == "client" and access.vehicle is None:
             raise UavmError(f"{access.source}: --zenoh-mode client needs the vehicle's credentials "
                             "('vehicle: {user, password}') to present to the router")  # fmt: skip
-    return ZenohSettings(mode, listen, connect, access)  # type: ignore[arg-type]  # mode checked above
+    return ZenohSettings(mode, listen, connect, access, delivery or "drop")  # type: ignore[arg-type]  # checked above
 
 
 def batch_steps_for(speed: float | None, dt: float) -> int:
@@ -205,7 +228,7 @@ class ZenohPublisher:
         self._publishers: dict[Kind, Any] = {}
         try:
             for kind in Kind:
-                self._publishers[kind] = _declare_publisher(self._session, key_of(kind, sysid), kind)
+                self._publishers[kind] = _declare_publisher(self._session, key_of(kind, sysid), kind, settings.delivery)
         except Exception as exc:  # noqa: BLE001 - zenoh raises ZError and others; all are startup errors
             self._session.close()
             raise UavmError(f"zenoh: cannot declare the publishers: {exc}") from None
@@ -261,7 +284,7 @@ class ZenohPublisher:
             except Exception:  # noqa: BLE001 - zenoh failing must not take the vehicle down; logged loudly
                 self._failed(kind)
         waited = time.monotonic() - started
-        if waited >= SLOW_FLUSH_S:  # BLOCK at work: say why the simulation stood still
+        if waited >= SLOW_FLUSH_S and self.settings.delivery == "block":  # BLOCK at work: say why the simulation stood still
             _log.warning("zenoh: t = %.3f s: publishing waited %.1f s (wall) for a subscriber that does not keep up",
                          self._t, waited)  # fmt: skip
 
@@ -324,7 +347,9 @@ def _config(zenoh: Any, settings: ZenohSettings, listen: str | None, sysid: int 
     conf.insert_json5("scouting/multicast/enabled", "false")
     conf.insert_json5("listen/endpoints", "[]" if listen is None else f'["{listen}"]')
     conf.insert_json5("listen/exit_on_failure", "true")
-    conf.insert_json5("transport/link/tx/queue/congestion_control/block/wait_before_close", str(round(BLOCK_CLOSE_S * 1e6)))
+    apply(conf, queue_entries(BLOCK_CLOSE_S))
+    if listen is not None:
+        apply(conf, listener_entries())
     # open() returns once the subscribers already known to a router are declared to us,
     # so a subscriber that was there first receives step 0
     conf.insert_json5("open/return_conditions/declares", "true")
@@ -372,13 +397,14 @@ def _open_session(settings: ZenohSettings, sysid: int = 1) -> tuple[Any, str | N
     raise AssertionError("unreachable")
 
 
-def _declare_publisher(session: Any, key: str, kind: Kind) -> Any:
+def _declare_publisher(session: Any, key: str, kind: Kind, delivery: Delivery = "drop") -> Any:
     import zenoh
 
+    block = delivery == "block"  # wait for a slow subscriber (lossless), or drop what it has no room for
     return session.declare_publisher(
         key,
         encoding=zenoh.Encoding(encoding_of(kind)),
-        congestion_control=zenoh.CongestionControl.BLOCK,  # wait, never drop
+        congestion_control=zenoh.CongestionControl.BLOCK if block else zenoh.CongestionControl.DROP,
         reliability=zenoh.Reliability.RELIABLE,
         priority=zenoh.Priority.DATA,
         express=False,  # let zenoh batch small messages on the link

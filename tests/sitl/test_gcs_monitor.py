@@ -55,7 +55,7 @@ class Vehicle:
         zenoh = settings.pop("zenoh", True)
         self.cmd = vehicle_command(layout, api_port, zenoh=zenoh, **settings)
         if zenoh:  # where the monitor looks for this system id by default (the fixture's default is any free port)
-            self.cmd += ["--zenoh-listen", layout.zenoh_endpoint]
+            self.cmd += ["--zenoh-listen", layout.zenoh_endpoint, "--zenoh-delivery", "block"]  # gaps are checked
         self.proc: subprocess.Popen[str] | None = None
         self._stderr: IO[str] | None = None
 

@@ -53,6 +53,7 @@ from .conftest import Sim, start_sim, stop_sim
 
 WALL_SAFETY_S = 20.0  # no single wait may exceed this (wall seconds)
 KEYS = ("arm/wrench", "arm/command_wrench", "passivity")
+LOSSLESS = ("--zenoh-delivery", "block")  # the recorder's checks need every Zenoh sample
 
 
 def _free_udp_port(layout: ports.Layout | None = None) -> int:
@@ -67,11 +68,11 @@ def _free_udp_port(layout: ports.Layout | None = None) -> int:
 
 
 class Vehicle:
-    """A ``firmware-sim`` on ``layout`` whose API link sends to ``api_port``, Zenoh on its default endpoint."""
+    """A ``firmware-sim`` on ``layout`` whose API link sends to ``api_port``, Zenoh on its default endpoint, lossless."""
 
     def __init__(self, layout: ports.Layout, api_port: int, *extra: str, **settings: Any) -> None:
         cmd = testing.vehicle_command(layout, api_port, extra_args=("--zenoh-listen", layout.zenoh_endpoint, *extra),
-                                      **settings)  # fmt: skip
+                                      **{"zenoh_delivery": "block", **settings})  # fmt: skip
         self.stderr = tempfile.TemporaryFile(mode="w+")  # noqa: SIM115 - a file, not a pipe; closed in close()
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=self.stderr, text=True)
         assert self.proc.stdout is not None
@@ -193,7 +194,7 @@ def _assert_contiguous(seqs: list[int]) -> None:
 @pytest.fixture(scope="module")
 def hovering() -> Iterator[tuple[Sim, list[str]]]:
     """A vehicle of the testing plugin at 5x and the recorder options that reach it (API link, --zenoh)."""
-    sim = start_sim(speed="5")
+    sim = start_sim(*LOSSLESS, speed="5")
     try:
         yield sim, ["--connect", sim.vehicle.api_url, "--zenoh", sim.vehicle.zenoh_endpoint]
     finally:
@@ -242,7 +243,7 @@ def test_kill9_leaves_files_readable_to_the_last_second(recorders: list[Recorder
     at 1x (3,000 Zenoh samples/s, which the recorder keeps up with on a loaded machine;
     at 5x it may fall more than a second behind) and --flush 0.2.
     """
-    sim = start_sim(speed="1")
+    sim = start_sim(*LOSSLESS, speed="1")
     try:
         mcap_path, tlog_path = tmp_path / "k.mcap", tmp_path / "k.tlog"
         rec = Recorder(["--connect", sim.vehicle.api_url, "--zenoh", sim.vehicle.zenoh_endpoint], mcap_path, "--flush", "0.2")
@@ -287,7 +288,7 @@ def test_a_killed_vehicle_is_reported_lost_and_the_recording_flushed(recorders: 
     ``--flush 600``: the recorder would not flush on its own during this test, so what
     the files hold after the recorder's kill -9 was written by the flush at the loss.
     """
-    sim = start_sim(speed="1")
+    sim = start_sim(*LOSSLESS, speed="1")
     try:
         mcap_path, tlog_path = tmp_path / "lost.mcap", tmp_path / "lost.tlog"
         rec = Recorder(["--connect", sim.vehicle.api_url, "--zenoh", sim.vehicle.zenoh_endpoint], mcap_path, "--flush", "600")

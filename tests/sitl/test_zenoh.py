@@ -50,6 +50,7 @@ from uavm_sitl.transport.zenoh_client import TelemetryStream, open_session
 from .conftest import READY_TIMEOUT_S, WALL_SAFETY_S
 
 WALL = ("--env", "wall", "--set", "ENV_WALL_X=0.28")
+LOSSLESS = ("--zenoh-delivery", "block")  # these tests check that every step arrives
 DT = 0.001  # SIM_DT's default
 KIND_OF: dict[type, Kind] = {WrenchSample: Kind.WRENCH, CommandWrenchSample: Kind.COMMAND_WRENCH,
                              PassivitySample: Kind.PASSIVITY}  # fmt: skip
@@ -210,7 +211,7 @@ def router() -> Iterator[str]:
 
 # --- the vehicle process ------------------------------------------------------------------------
 def test_speed_1_publishes_every_step_in_its_own_put_with_the_vehicle_values() -> None:
-    vehicle = _Vehicle(free_layout(), *WALL, "--speed", "1", "--zenoh-wait", "10")  # starts once we subscribed
+    vehicle = _Vehicle(free_layout(), *WALL, "--speed", "1", "--zenoh-wait", "10", *LOSSLESS)  # starts once we subscribed
     sysid = vehicle.sysid
     try:
         with TelemetryStream(_endpoint(vehicle.ready_line), sysid) as stream:
@@ -233,7 +234,7 @@ def test_speed_1_publishes_every_step_in_its_own_put_with_the_vehicle_values() -
 def test_held_by_zenoh_wait_the_vehicle_says_boot_and_starts_at_step_0_once_subscribed() -> None:
     layout = free_layout()
     gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{layout.gcs_port}", source_system=245, source_component=190)
-    vehicle = _Vehicle(layout, "--speed", "max", "--zenoh-wait", str(WALL_SAFETY_S))
+    vehicle = _Vehicle(layout, "--speed", "max", "--zenoh-wait", str(WALL_SAFETY_S), *LOSSLESS)
     try:
         first = gcs.recv_match(blocking=True, timeout=WALL_SAFETY_S)  # a ground client finds it before it runs
         assert first is not None and first.get_type() == "HEARTBEAT", first
@@ -260,7 +261,7 @@ def test_speed_max_batches_and_delivers_every_step_from_0_through_the_stop(route
         sizes = _PayloadSizes(stream.session, layout.system_id)
         try:
             vehicle = _Vehicle(layout, *WALL, "--speed", "max", "--duration", "9.99", "--zenoh-mode", "client",
-                               "--zenoh-connect", router)  # fmt: skip
+                               "--zenoh-connect", router, *LOSSLESS)  # fmt: skip
             try:
                 assert vehicle.ready_line.endswith(f"; speed max; zenoh connect {router}")
                 got = collect(stream, lambda g: all(v and v[-1].step >= 9989 for v in g.values()))
@@ -306,7 +307,8 @@ def test_an_unreachable_router_fails_the_start(capsys: pytest.CaptureFixture[str
     ("args", "reason"),
     [(["--zenoh-mode", "client"], "client needs --zenoh-connect"),
      (["--zenoh-mode", "off", "--zenoh-listen", "tcp/127.0.0.1:0"], "need --zenoh-mode peer or client"),
-     (["--zenoh-connect", "localhost:7447"], "not a Zenoh endpoint")],
+     (["--zenoh-connect", "localhost:7447"], "not a Zenoh endpoint"),
+     (["--zenoh-mode", "off", "--zenoh-delivery", "block"], "--zenoh-delivery needs --zenoh-mode peer or client")],
 )  # fmt: skip
 def test_bad_zenoh_options_are_refused(args: list[str], reason: str, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(args) == 2
@@ -339,17 +341,17 @@ def test_zenoh_failing_under_the_vehicle_is_logged_and_never_raises(caplog: pyte
         publisher.close()
 
 
-def test_a_stalled_subscriber_holds_the_publisher_back_and_loses_nothing() -> None:
-    """The subscriber reads nothing until the publisher has stopped making progress, then everything.
+def test_a_stalled_subscriber_holds_the_lossless_publisher_back_and_loses_nothing() -> None:
+    """``--zenoh-delivery block``: the subscriber reads nothing until the publisher has stopped making progress, then everything.
 
     30000 steps in single-record puts; loopback buffers hold ~13000 of them, so the
     publisher must wait (congestion control BLOCK) until the subscriber reads again.
-    With DROP, the steps published while the subscriber was stalled are lost.
+    With DROP, the steps published while the subscriber was stalled are lost (the next test).
     """
     records = reference_records((), 2)
     n_steps = 30_000
     progress = [0]  # steps published so far
-    publisher = ZenohPublisher(201, DT, ZenohSettings("peer"), batch_steps=1)
+    publisher = ZenohPublisher(201, DT, ZenohSettings("peer", delivery="block"), batch_steps=1)
     try:
         stream = TelemetryStream(publisher.endpoint or "", 201, maxsize=64)  # a small queue: TCP holds the rest
         try:
@@ -374,6 +376,52 @@ def test_a_stalled_subscriber_holds_the_publisher_back_and_loses_nothing() -> No
     by_kind = {kind: [s for s in got if KIND_OF[type(s)] is kind] for kind in Kind}
     for samples in by_kind.values():
         assert_every_step(samples, 0, n_steps - 1)
+
+
+def test_by_default_a_stalled_subscriber_never_holds_the_publisher_back_and_sees_what_it_lost() -> None:
+    """``--zenoh-delivery drop``: 30000 steps are published while the subscriber reads nothing; it then sees gaps.
+
+    The same stalled subscriber as above, which a BLOCK publisher would wait for (60 s
+    before zenoh gives up on it): every put returns at once, the samples that found no
+    room are lost for this subscriber, and it sees that as gaps in the sequence numbers.
+    """
+    records = reference_records((), 2)
+    n_steps = 30_000
+    publisher = ZenohPublisher(203, DT, ZenohSettings("peer"), batch_steps=1)
+    try:
+        assert publisher.settings.delivery == "drop"
+        stream = TelemetryStream(publisher.endpoint or "", 203, maxsize=64)  # stalled: full after 64 samples
+        try:
+            deadline = time.monotonic() + WALL_SAFETY_S
+            while not publisher.has_subscribers():
+                assert time.monotonic() < deadline, "subscriber never matched"
+                time.sleep(0.01)
+            done = threading.Event()
+
+            def publish_all() -> None:
+                for k in range(n_steps):
+                    publisher.publish(dataclasses.replace(records[k % 2], t=k * DT))
+                publisher.flush()
+                done.set()
+
+            writer = threading.Thread(target=publish_all, daemon=True)
+            writer.start()
+            assert done.wait(timeout=WALL_SAFETY_S), "the publisher waited for a subscriber that reads nothing"
+            got: list[Sample] = []
+            while True:  # now the subscriber reads: what the buffers held, then what came after the gap
+                try:
+                    got.append(stream.get(timeout=3.0))
+                except TimeoutError:
+                    break
+        finally:
+            stream.close()
+    finally:
+        publisher.close()
+    assert publisher.failures == 0 and stream.errors == []
+    for kind in Kind:
+        seqs = [s.seq for s in got if KIND_OF[type(s)] is kind]
+        assert seqs[0] == 0 and seqs == sorted(set(seqs)), kind  # from step 0, in order, each once
+        assert len(seqs) < n_steps, f"{kind.name}: nothing lost by a subscriber that read nothing"
 
 
 STALLED_S = 0.1  # wall: the publisher made no progress for this long, so it waits for the subscriber

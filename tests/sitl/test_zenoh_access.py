@@ -154,7 +154,7 @@ def sessions() -> Iterator[list[Any]]:
 
 
 def _vehicle_args(*extra: str) -> list[str]:
-    return ["--zenoh-wait", str(WAIT_S), "--duration", str(DURATION_S), *extra]
+    return ["--zenoh-wait", str(WAIT_S), "--duration", str(DURATION_S), "--zenoh-delivery", "block", *extra]  # every step
 
 
 def test_peer_with_access_control(files: dict[str, Path], sessions: list[Any]) -> None:

@@ -64,7 +64,7 @@ def _running_router(*args: str) -> Iterator[tuple[str, subprocess.Popen[str], st
 
 def _all_steps(endpoint: str, credentials: Credentials | None, vehicle_args: list[str]) -> dict[Kind, list[int]]:
     args = ["--zenoh-mode", "client", "--zenoh-connect", endpoint, "--zenoh-wait", str(WAIT_S),
-            "--duration", str(DURATION_S), *vehicle_args]  # fmt: skip
+            "--duration", str(DURATION_S), "--zenoh-delivery", "block", *vehicle_args]  # fmt: skip
     seqs: dict[Kind, list[int]] = {kind: [] for kind in Kind}
     with running_vehicle(speed="max", zenoh=False, extra_args=args) as vehicle:
         with TelemetryStream(endpoint, vehicle.system_id, mode="client", credentials=credentials) as stream:

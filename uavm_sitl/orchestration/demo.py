@@ -1,6 +1,7 @@
 """``uavm-sitl demo``: the paper's wall task flown end to end, vehicle process to report.
 
-1. starts ``firmware-sim --env wall`` (hover start, faster than real time) on free ports;
+1. starts ``firmware-sim --env wall --zenoh-delivery block`` (hover start, faster than real
+   time; lossless Zenoh, so the recording has every step) on free ports;
 2. starts ``uavm-gcs record`` on the vehicle's GCS link and its Zenoh streams;
 3. flies ``gcs/missions/wall.yaml`` with ``uavm-gcs mission run`` on the API link
    (the UAV holds its hover point, the end-effector set-point steps 0.3 m into the
@@ -92,7 +93,8 @@ def run_demo(base: Path, speed: str = "max") -> Path:
     run = new_run_dir(base)
     recording = run / "flight.mcap"
     with ExitStack() as stack:
-        vehicle = stack.enter_context(running_vehicle(env="wall", speed=speed, log_dir=run / "vehicle"))
+        vehicle = stack.enter_context(running_vehicle(env="wall", speed=speed, log_dir=run / "vehicle",
+                                                          zenoh_delivery="block"))  # the recording: every step
         print(f"uavm-sitl demo: vehicle up ({vehicle.ready_line.removeprefix('firmware-sim ready: ')})", flush=True)
         recorder_log = run / "record.log"
         recorder = _start_recorder(vehicle, recording, recorder_log)

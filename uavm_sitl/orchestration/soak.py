@@ -2,7 +2,8 @@
 
 What runs (all real processes and sockets on loopback):
 
-- ``firmware-sim --speed max --env ENV --start hover`` (:func:`uavm_sitl.orchestration.testing.running_vehicle`);
+- ``firmware-sim --speed max --env ENV --start hover --zenoh-delivery block``
+  (:func:`uavm_sitl.orchestration.testing.running_vehicle`; lossless Zenoh, as the ``zenoh`` check needs);
 - the **measuring pymavlink listener** of this process on the vehicle's GCS link (where
   the vehicle sends it), which asks for a few rates (:data:`REQUESTED_HZ`) with
   MAV_CMD_SET_MESSAGE_INTERVAL and is passive afterwards, so the link's streams are
@@ -612,7 +613,8 @@ class _Soak:
         dt_s = float(ParamSet()["SIM_DT"])
         wall0 = time.monotonic()
         with ExitStack() as stack:
-            vehicle = stack.enter_context(running_vehicle(env=self.o.env, speed="max", start="hover"))
+            vehicle = stack.enter_context(running_vehicle(env=self.o.env, speed="max", start="hover",
+                                                          zenoh_delivery="block"))  # it checks every sample
             zenoh = ZenohMeter(vehicle.zenoh_endpoint, vehicle.system_id, dt_s)
             stack.callback(zenoh.close)
             meter = MavlinkMeter(vehicle.gcs_url, vehicle.system_id, self.o.window_s)

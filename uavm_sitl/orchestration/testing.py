@@ -21,7 +21,9 @@ The marker's keywords are those of :func:`start_vehicle`. Outside pytest,
 Connect where the vehicle sends: MAVSDK on :attr:`RunningVehicle.api_url`
 (``udpin://127.0.0.1:<port>``), pymavlink or MAVProxy on
 :attr:`RunningVehicle.gcs_url`, Zenoh subscribers on
-:attr:`RunningVehicle.zenoh_endpoint`.
+:attr:`RunningVehicle.zenoh_endpoint`. A test that needs every Zenoh sample asks for
+``zenoh_delivery="block"``: by default the vehicle drops what a subscriber that falls
+behind has no room for (a gap in its sequence numbers) rather than wait for it.
 """
 
 from __future__ import annotations
@@ -113,11 +115,15 @@ def vehicle_command(
     log_dir: Path | None = None,
     extra_args: Sequence[str] = (),
     zenoh_auth: Path | None = None,
+    zenoh_delivery: str | None = None,
 ) -> list[str]:
     """The ``firmware-sim`` command line for these settings (parameters validated here first).
 
     ``zenoh_auth``: the vehicle's access file (``--zenoh-auth``, :mod:`uavm_sitl.transport.zenoh_security`);
     subscribers then need ``credentials=`` (:func:`uavm_sitl.transport.zenoh_security.load_credentials`).
+    ``zenoh_delivery``: ``"block"`` when the test needs every Zenoh sample (a subscriber that falls
+    behind then holds the vehicle back); None or ``"drop"``: the vehicle's default, a subscriber that
+    falls behind loses samples (``--zenoh-delivery``).
     """
     values = dict(params or {})
     ParamSet(values)  # a bad name or value fails the test set-up with the registry's message
@@ -128,6 +134,8 @@ def vehicle_command(
     cmd += ["--zenoh-listen", "tcp/127.0.0.1:0"] if zenoh else ["--zenoh-mode", "off"]
     if zenoh_auth is not None:
         cmd += ["--zenoh-auth", str(zenoh_auth)]
+    if zenoh_delivery is not None:
+        cmd += ["--zenoh-delivery", zenoh_delivery]
     if log_dir is not None:
         cmd += ["--log", str(log_dir)]
     return [*cmd, *extra_args]
@@ -215,7 +223,8 @@ def _readiness_line(process: subprocess.Popen[str], stderr: IO[str]) -> str:
 def pytest_configure(config: Any) -> None:
     config.addinivalue_line(
         "markers",
-        "uavm_vehicle(env='none', speed='max', start='hover', params=None, zenoh=True, log_dir=None, extra_args=(), zenoh_auth=None): "
+        "uavm_vehicle(env='none', speed='max', start='hover', params=None, zenoh=True, log_dir=None, extra_args=(), zenoh_auth=None, "
+        "zenoh_delivery=None): "
         "settings of the uavm_vehicle fixture's firmware-sim",
     )
 

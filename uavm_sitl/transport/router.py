@@ -30,6 +30,7 @@ from types import FrameType
 from typing import Any
 
 from uavm_sitl.contracts.errors import UavmError
+from uavm_sitl.transport.zenoh_limits import listener_entries, nested, queue_entries
 from uavm_sitl.transport.zenoh_security import (
     VehicleAccess,
     dictionary_text,
@@ -62,10 +63,16 @@ def open_router_settings(listen: str) -> dict[str, Any]:
 
 
 def router_settings(listen: str, access: VehicleAccess | None, sysids: Iterable[int], dictionary_file: str) -> dict[str, Any]:
-    """The router's configuration: open, or locked down for ``sysids`` by ``access`` (needs its ``vehicle:``)."""
+    """The router's configuration: open, or locked down for ``sysids`` by ``access`` (needs its ``vehicle:``).
+
+    Either way with :mod:`~uavm_sitl.transport.zenoh_limits`: idle connections cannot keep
+    subscribers out, and forwarding a DROP sample to a slow subscriber never waits.
+    """
     if access is None:
-        return open_router_settings(listen)
-    return router_config(check_sysids(sysids), access, listen, dictionary_file)
+        settings = open_router_settings(listen)
+    else:
+        settings = router_config(check_sysids(sysids), access, listen, dictionary_file)
+    return nested(settings, {**listener_entries(), **queue_entries()})
 
 
 def write_config(out: Path, listen: str, access: VehicleAccess, sysids: Iterable[int]) -> tuple[Path, Path]:

@@ -17,9 +17,10 @@ Keys, payloads and sample classes are those of :mod:`uavm_sitl.contracts.protoco
   (default: logged as an error), never to the callback.
 - :class:`TelemetryStream`: the same into a bounded queue, read with
   :meth:`~TelemetryStream.get` (wall-time timeout) or by iteration. When the
-  queue is full the zenoh thread waits, which back-pressures the vehicle
-  (its publishers use congestion control BLOCK): samples are delayed, never
-  dropped.
+  queue is full the zenoh thread waits, which back-pressures the vehicle:
+  with ``firmware-sim --zenoh-delivery block`` samples are delayed, never
+  dropped; with the default ``drop`` the vehicle drops what this subscriber
+  has no room for (gaps in the sequence numbers) and runs on.
 
 Close what you open (``with`` works): zenoh 1.x can hang interpreter exit while
 a Python callback is still declared, so everything opened here is also closed
@@ -51,7 +52,7 @@ __all__ = ["ALL_KINDS", "Subscription", "TelemetryStream", "open_session", "subs
 
 ALL_KINDS: tuple[Kind, ...] = tuple(Kind)
 DEFAULT_CONNECT_TIMEOUT_S = 5.0
-DEFAULT_QUEUE_SAMPLES = 1 << 16  # per stream; a full queue back-pressures the vehicle
+DEFAULT_QUEUE_SAMPLES = 1 << 16  # per stream; a full queue back-pressures the vehicle (or it drops: --zenoh-delivery)
 _PUT_RETRY_S = 0.1  # the callback re-checks for close this often while the queue is full
 
 _log = logging.getLogger("uavm_sitl.zenoh")
@@ -182,7 +183,7 @@ def subscribe(
 
 
 class TelemetryStream:
-    """A vehicle's samples in a bounded queue (full: the vehicle is back-pressured, nothing is dropped)."""
+    """A vehicle's samples in a bounded queue (full: the vehicle is back-pressured; it drops unless --zenoh-delivery block)."""
 
     def __init__(
         self,
