@@ -69,7 +69,14 @@ from firmware_sim.io.mavlink.replies import answer_ftp, answer_timesync
 from firmware_sim.io.mavlink.signing_state import SigningState
 from firmware_sim.io.mavlink.signing_state import default_path as default_state_path
 from firmware_sim.io.mavlink.telemetry import TelemetryScheduler
-from firmware_sim.io.zenoh_publisher import ZENOH_MODES, ZenohPublisher, ZenohSettings, check_settings, open_publisher
+from firmware_sim.io.zenoh_publisher import (
+    DELIVERIES,
+    ZENOH_MODES,
+    ZenohPublisher,
+    ZenohSettings,
+    check_settings,
+    open_publisher,
+)
 from uavm_sitl.contracts.errors import ProtocolError, SimulationError, UavmError
 from uavm_sitl.contracts.geodesy import Home, parse_home
 from uavm_sitl.contracts.params import ParamSet, parse_assignments
@@ -465,6 +472,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--zenoh-wait", type=float, default=0.0, metavar="S",
                    help="before the first step, wait up to S wall seconds for a subscriber on every Zenoh key "
                         "(meanwhile a HEARTBEAT with state BOOT every wall second)")
+    p.add_argument("--zenoh-delivery", choices=DELIVERIES, default=None,
+                   help="drop: a subscriber that does not keep up loses samples (sequence gaps), never the vehicle "
+                   "its pace; block: lossless, a slow subscriber holds the vehicle back (default drop)")  # fmt: skip
     return p
 
 
@@ -492,7 +502,7 @@ def config_from_args(argv: Sequence[str] | None) -> NodeConfig:
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
         raise UavmError(f"--duration must be a positive number of seconds, got {args.duration}")
     load_params(params_file, overrides)  # validate here, so a bad file or --set fails before anything binds
-    zenoh = check_settings(args.zenoh_mode, args.zenoh_listen, args.zenoh_connect, args.zenoh_auth)
+    zenoh = check_settings(args.zenoh_mode, args.zenoh_listen, args.zenoh_connect, args.zenoh_auth, args.zenoh_delivery)
     return NodeConfig(
         instance=args.instance,
         speed=parse_speed(args.speed),

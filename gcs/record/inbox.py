@@ -15,7 +15,8 @@ import collections
 import threading
 from typing import Any
 
-#: Items waiting to be written before the Zenoh subscriber holds the vehicle back (its puts block):
+#: Items waiting to be written before the Zenoh subscriber holds the vehicle back (``--zenoh-delivery block``;
+#: with the default ``drop`` the vehicle drops what the recorder has no room for, counted as dropped):
 #: ~1 MiB of samples, 0.2 s of wall time at --speed max (see :class:`Inbox`).
 INBOX_LIMIT = 2_000
 #: An idle writer is woken once this many items are queued (or after its POLL_S, gcs.record.recorder).

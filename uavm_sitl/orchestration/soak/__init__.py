@@ -2,7 +2,8 @@
 
 What runs (all real processes and sockets on loopback):
 
-- ``firmware-sim --speed max --env ENV --start hover`` (:func:`uavm_sitl.orchestration.testing.running_vehicle`);
+- ``firmware-sim --speed max --env ENV --start hover --zenoh-delivery block``
+  (:func:`uavm_sitl.orchestration.testing.running_vehicle`; lossless Zenoh, as the ``zenoh`` check needs);
 - the **measuring pymavlink listener** of this process on the vehicle's GCS link (where
   the vehicle sends it), which asks for a few rates (:data:`REQUESTED_HZ`) with
   MAV_CMD_SET_MESSAGE_INTERVAL and is passive afterwards, so the link's streams are

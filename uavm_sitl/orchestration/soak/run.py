@@ -48,7 +48,8 @@ class _Soak:
         dt_s = float(ParamSet()["SIM_DT"])
         wall0 = time.monotonic()
         with ExitStack() as stack:
-            vehicle = stack.enter_context(running_vehicle(env=self.o.env, speed="max", start="hover"))
+            vehicle = stack.enter_context(running_vehicle(env=self.o.env, speed="max", start="hover",
+                                                          zenoh_delivery="block"))  # it checks every sample
             zenoh = ZenohMeter(vehicle.zenoh_endpoint, vehicle.system_id, dt_s)
             stack.callback(zenoh.close)
             meter = MavlinkMeter(vehicle.gcs_url, vehicle.system_id, self.o.window_s)
