@@ -22,6 +22,7 @@ some fraction of its speed.
 
 from __future__ import annotations
 
+import itertools
 import json
 import selectors
 import socket
@@ -43,7 +44,6 @@ from uavm_sitl.transport.zenoh_client import TelemetryStream, open_session, subs
 from uavm_sitl.transport.zenoh_security import Credentials
 
 from .test_zenoh_access import _free_port
-import itertools
 
 GROUND = Credentials("ground", "ground-secret")
 VEHICLE = Credentials("vehicle1", "vehicle-secret")
