@@ -86,7 +86,7 @@ RCVBUF_BYTES = 4 << 20
 #: Wall seconds the relay thread gets to stop.
 STOP_WAIT_S = 2.0
 #: Commands that never talk to a vehicle (no relay for them).
-OFFLINE_COMMANDS = frozenset({"report"})
+OFFLINE_COMMANDS = frozenset({"report", "recover"})
 Address = tuple[str, int]
 _log = logging.getLogger("gcs.signing")
 
