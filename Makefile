@@ -11,9 +11,9 @@ WHEELS := $(VENV)/wheels
 $(BIN)/uavm-sitl: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip wheel --quiet --wheel-dir $(WHEELS) '.[test]' 'setuptools>=77'
+	$(BIN)/pip wheel --quiet --wheel-dir $(WHEELS) '.[test,view,campaign]' 'setuptools>=77'
 	rm -rf build $(WHEELS)/uavm_sitl-*.whl  # the project itself installs editable
-	$(BIN)/pip install --quiet --no-index --find-links $(WHEELS) -e '.[test]'
+	$(BIN)/pip install --quiet --no-index --find-links $(WHEELS) -e '.[test,view,campaign]'
 	touch $@
 
 setup: $(BIN)/uavm-sitl
