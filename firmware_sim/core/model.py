@@ -1,4 +1,4 @@
-"""The UAV-M model: the shipped URDF loaded by Pinocchio with a free-flyer root.
+"""The UAV-M model: the shipped URDF (uavm_sitl/contracts/models/uavm.urdf) loaded by Pinocchio with a free-flyer root.
 
 The root joint sits at the UAV's centre of mass, so Pinocchio's generalized
 velocity is the paper's xi_q = (V_f, qdot_m) (eq. 1) with V_f the body twist of
@@ -21,12 +21,12 @@ from numpy.typing import NDArray
 
 from firmware_sim.core.arm_poses import NOMINAL_ARM_Q
 from uavm_sitl.contracts.errors import ModelError
+from uavm_sitl.contracts.models import URDF_PATH
 from uavm_sitl.contracts.rotations import matrix_from_rpy, quaternion_from_rows, rpy_from_matrix
 
 Array = NDArray[np.float64]
 
-MODELS_DIR = Path(__file__).resolve().parent / "models"
-DEFAULT_URDF = MODELS_DIR / "uavm.urdf"
+DEFAULT_URDF = URDF_PATH  # in the contracts: the ground client draws the same file
 
 EE_FRAME = "tool"
 ARM_JOINTS = ("a1", "a2", "a3", "a4", "a5", "a6")

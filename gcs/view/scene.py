@@ -1,0 +1,265 @@
+"""The UAV-M in Rerun: the links drawn from the robot description, the environment, set-points, trail, contact.
+
+Interface (the live view ``uavm-gcs view`` and the offline ``.rrd`` writers use the same calls):
+
+- :meth:`Scene.from_description` -- the scene of the shipped URDF in an environment ("none", "wall",
+  "springs"); :meth:`Scene.log_static` logs the geometry (static), :meth:`Scene.log_pose` one pose,
+  :meth:`Scene.log_poses` many at once (columns: what the offline writers use).
+- :func:`blueprint` -- the layout: the 3D scene beside the plots of :mod:`gcs.view.series`.
+
+Frames and units: {g} ENU world (Rerun's root frame ``tf#/``, z up), {f} the fuselage FLU; the
+quaternion of {f} in {g} is given (w, x, y, z); r_f m in {g}; q_m rad; forces N in {g}; the end-effector
+set-point x_e^des in {f} (m, and roll-pitch-yaw rad). Timeline :data:`TIMELINE` ("sim_time"): seconds
+of simulation time.
+
+Entities: ``uavm/<link>/visual_<i>`` (each URDF ``<visual>``, in the link's frame), ``transforms/<frame>``
+(one Transform3D per pose for ``fuselage`` in ``tf#/`` and each arm link in its parent; the fixed
+joints once, static), ``world/ground``, ``world/wall`` or ``world/springs/*``, ``world/ee_setpoint``
+(axes in the frame ``ee_setpoint``), ``world/uav_setpoint``, ``world/trail``, ``world/contact_force``
+(an arrow at the tool, :attr:`Scene.force_scale` m per N, labelled in N), ``world/estimate`` (the
+estimated position of {f}, with the sensed chain).
+
+Rerun is imported only inside these functions (``rerun`` costs ~0.7 s to import); without the ``view``
+extra they raise :class:`ViewUnavailable` with the one line to install it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gcs.view.robot import ROOT_LINK, TOOL_LINK, Robot, Visual, as_rows, quaternion_xyzw
+from uavm_sitl.contracts.models import URDF_PATH
+from uavm_sitl.contracts.params import PARAMETERS
+from uavm_sitl.contracts.rotations import matrices_from_rpy
+
+if TYPE_CHECKING:
+    import rerun as rr
+    import rerun.blueprint as rrb
+
+Array = NDArray[np.float64]
+TIMELINE = "sim_time"
+WORLD_FRAME = "tf#/"  # the implicit frame of the root entity: what the 3D view shows
+EE_SETPOINT_FRAME = "ee_setpoint"
+INSTALL_HINT = "pip install 'uavm-sitl[view]'"
+FORCE_SCALE_M_PER_N = 0.01  # the contact arrow: 1 cm per newton (the wall task's ~10-30 N read as 10-30 cm)
+TRAIL_PERIOD_S = 0.1  # one trail point per 0.1 s of simulation time
+TRAIL_MAX_POINTS = 600  # the last 60 s of the path
+WALL_HALF_SPAN_M = (1.5, 1.5)  # the drawn wall: y and z half extents about the vehicle's start
+COLOURS = {"ground": (120, 130, 120, 90), "wall": (170, 110, 70, 110), "spring": (60, 160, 220, 255),
+           "anchor": (60, 160, 220, 255), "trail": (230, 60, 60, 255), "force": (220, 30, 200, 255),
+           "uav_setpoint": (40, 200, 90, 255), "estimate": (250, 200, 20, 255)}
+
+
+class ViewUnavailable(RuntimeError):
+    """The Rerun SDK is not installed (the ``view`` extra): the message says what to install."""
+
+
+def import_rerun() -> Any:
+    """``rerun``, imported on first use; ViewUnavailable with the install line when it is missing."""
+    try:
+        import rerun
+    except ImportError:
+        raise ViewUnavailable(f"the 3D view needs the Rerun SDK: {INSTALL_HINT}") from None
+    return rerun
+
+
+def quat_wxyz_to_xyzw(quat_wxyz: Array) -> Array:
+    """(N, 4) (w, x, y, z) -> (x, y, z, w)."""
+    q = as_rows(quat_wxyz, 4)
+    return q[:, (1, 2, 3, 0)]
+
+
+@dataclass
+class Scene:
+    """The scene of one vehicle: the robot, its environment and the state the trail needs between poses."""
+
+    robot: Robot
+    environment: str = "wall"  # "none", "wall" or "springs"
+    wall_x: float = float(PARAMETERS["ENV_WALL_X"].default)  # m, the plane x = wall_x of {g}
+    spring_anchor_g: tuple[float, float, float] | None = None  # m; None: the tool's first logged position
+    force_scale: float = FORCE_SCALE_M_PER_N
+    trail_period: float = TRAIL_PERIOD_S
+    trail_max_points: int = TRAIL_MAX_POINTS
+    _trail: list[tuple[float, float, float]] = field(default_factory=list, repr=False)
+    _next_trail_t: float = field(default=-math.inf, repr=False)
+    _centre: tuple[float, float, float] | None = field(default=None, repr=False)
+    _static_logged: set[int] = field(default_factory=set, repr=False)
+
+    @classmethod
+    def from_description(cls, environment: str = "wall", wall_x: float | None = None,
+                         spring_anchor_g: Sequence[float] | None = None, urdf: Path = URDF_PATH,
+                         force_scale: float = FORCE_SCALE_M_PER_N) -> Scene:
+        """The scene of the URDF ``urdf`` (the shipped one) in ``environment``; ``wall_x`` default ENV_WALL_X."""
+        if environment not in ("none", "wall", "springs"):
+            raise ValueError(f"unknown environment {environment!r} (none, wall, springs)")
+        anchor = None if spring_anchor_g is None else tuple(float(c) for c in spring_anchor_g)
+        scene = cls(Robot.load(urdf), environment, force_scale=float(force_scale),
+                    spring_anchor_g=anchor)  # type: ignore[arg-type]
+        if wall_x is not None:
+            scene.wall_x = float(wall_x)
+        return scene
+
+    # --- static --------------------------------------------------------------------------
+    def log_static(self, rec: rr.RecordingStream) -> None:
+        """The links' geometry, the fixed joints, the ground, the set-point axes (static); the environment
+        once its place is known (the wall here; the springs' anchor with the first pose unless given)."""
+        rr = import_rerun()
+        for link in self.robot.links:
+            rec.log(f"uavm/{link}", rr.CoordinateFrame(link), static=True)
+        counts: dict[str, int] = {}
+        for visual in self.robot.visuals:
+            i = counts[visual.link] = counts.get(visual.link, -1) + 1
+            rec.log(f"uavm/{visual.link}/visual_{i}", rr.CoordinateFrame(visual.link), _primitive(rr, visual), static=True)
+        rec.log(f"uavm/{TOOL_LINK}/axes", rr.CoordinateFrame(TOOL_LINK), rr.TransformAxes3D(0.12), static=True)
+        for joint, rotation, translation in self.robot.joint_transforms(np.zeros((1, 6))):
+            if joint.kind == "fixed":
+                rec.log(f"transforms/{joint.child}", rr.Transform3D(
+                    translation=translation[0], quaternion=quaternion_xyzw(rotation[0]),
+                    parent_frame=joint.parent, child_frame=joint.child), static=True)
+        rec.log("world/ground", rr.Boxes3D(centers=[(0.0, 0.0, -0.005)], half_sizes=[(5.0, 5.0, 0.005)],
+                                           colors=[COLOURS["ground"]], fill_mode="solid"), static=True)
+        rec.log("world/ee_setpoint", rr.CoordinateFrame(EE_SETPOINT_FRAME), rr.TransformAxes3D(0.08), static=True)
+        self._log_environment(rec)
+
+    def _log_environment(self, rec: rr.RecordingStream) -> None:
+        rr = import_rerun()
+        if self.environment == "wall" and 0 not in self._static_logged:
+            cy, cz = (0.0, 1.5) if self._centre is None else (self._centre[1], self._centre[2])
+            rec.log("world/wall", rr.Boxes3D(centers=[(self.wall_x + 0.01, cy, cz)],
+                                             half_sizes=[(0.01, *WALL_HALF_SPAN_M)],
+                                             colors=[COLOURS["wall"]], fill_mode="solid", labels=["wall"]), static=True)
+            self._static_logged.add(0)
+        if self.environment == "springs" and self.spring_anchor_g is not None and 1 not in self._static_logged:
+            rec.log("world/springs/anchor", rr.Points3D([self.spring_anchor_g], radii=0.025,
+                                                        colors=[COLOURS["anchor"]], labels=["spring anchor"]), static=True)
+            self._static_logged.add(1)
+
+    # --- poses ---------------------------------------------------------------------------
+    def log_pose(self, rec: rr.RecordingStream, t: float, r_f: Sequence[float], quat_wxyz: Sequence[float],
+                 q_m: Sequence[float], *, contact_force_g: Sequence[float] | None = None,
+                 ee_setpoint_f: Sequence[float] | None = None, uav_setpoint_g: Sequence[float] | None = None,
+                 r_f_estimate: Sequence[float] | None = None) -> None:
+        """One pose at simulation time ``t`` (s); the optional parts are drawn when given."""
+        self.log_poses(rec, [t], r_f, quat_wxyz, q_m, contact_force_g=contact_force_g,
+                       ee_setpoint_f=ee_setpoint_f, uav_setpoint_g=uav_setpoint_g, r_f_estimate=r_f_estimate)
+
+    def log_poses(self, rec: rr.RecordingStream, t: Sequence[float] | Array, r_f: Any, quat_wxyz: Any, q_m: Any, *,
+                  contact_force_g: Any = None, ee_setpoint_f: Any = None, uav_setpoint_g: Any = None,
+                  r_f_estimate: Any = None) -> None:
+        """N poses at once (rows: t (N,), r_f (N, 3), quat_wxyz (N, 4), q_m (N, 6), the optional ones
+        (N, 3), ee_setpoint_f (N, 3) or (N, 6)), sent as columns on the timeline."""
+        rr = import_rerun()
+        times = np.asarray(t, dtype=float).reshape(-1)
+        n = times.size
+        if n == 0:
+            return
+        r = as_rows(r_f, 3)
+        quat = quat_wxyz_to_xyzw(quat_wxyz)
+        q = as_rows(q_m, 6)
+        if not (r.shape[0] == quat.shape[0] == q.shape[0] == n):
+            raise ValueError(f"poses: {n} times, {r.shape[0]} positions, {quat.shape[0]} attitudes, {q.shape[0]} arms")
+        index = [rr.TimeColumn(TIMELINE, duration=times)]
+        rec.send_columns(f"transforms/{ROOT_LINK}", index, rr.Transform3D.columns(
+            translation=r, quaternion=quat, parent_frame=[WORLD_FRAME] * n, child_frame=[ROOT_LINK] * n))
+        for joint, rotation, translation in self.robot.joint_transforms(q):
+            if joint.kind != "fixed":
+                rec.send_columns(f"transforms/{joint.child}", index, rr.Transform3D.columns(
+                    translation=translation, quaternion=quaternion_xyzw(rotation),
+                    parent_frame=[joint.parent] * n, child_frame=[joint.child] * n))
+        tool = self.robot.tool_in_world(r, quat, q)
+        if self._centre is None:
+            self._centre = (float(r[0, 0]), float(r[0, 1]), float(r[0, 2]))
+            if self.spring_anchor_g is None and self.environment == "springs":
+                self.spring_anchor_g = (float(tool[0, 0]), float(tool[0, 1]), float(tool[0, 2]))
+            self._log_environment(rec)
+        if self.environment == "springs" and self.spring_anchor_g is not None:
+            self._log_springs(rec, index, tool)
+        self._log_trail(rec, times, tool)
+        if contact_force_g is not None:
+            self._log_force(rec, index, tool, as_rows(contact_force_g, 3))
+        if ee_setpoint_f is not None:
+            self._log_ee_setpoint(rec, index, np.asarray(ee_setpoint_f, dtype=float).reshape(n, -1))
+        if uav_setpoint_g is not None:
+            sp = as_rows(uav_setpoint_g, 3)
+            rec.send_columns("world/uav_setpoint", index, rr.Points3D.columns(
+                positions=sp, radii=np.full(n, 0.03), colors=np.tile(COLOURS["uav_setpoint"], (n, 1))))
+        if r_f_estimate is not None:
+            rec.send_columns("world/estimate", index, rr.Points3D.columns(
+                positions=as_rows(r_f_estimate, 3), radii=np.full(n, 0.03), colors=np.tile(COLOURS["estimate"], (n, 1))))
+
+    def _log_force(self, rec: rr.RecordingStream, index: list[Any], tool: Array, force: Array) -> None:
+        rr = import_rerun()
+        n = tool.shape[0]
+        magnitude = np.linalg.norm(force, axis=1)
+        labels = [f"{m:.1f} N" if m >= 0.05 else "" for m in magnitude]
+        rec.send_columns("world/contact_force", index, rr.Arrows3D.columns(
+            origins=tool, vectors=force * self.force_scale, labels=labels,
+            colors=np.tile(COLOURS["force"], (n, 1)), radii=np.full(n, 0.008)))
+
+    def _log_ee_setpoint(self, rec: rr.RecordingStream, index: list[Any], x_e: Array) -> None:
+        rr = import_rerun()
+        n = x_e.shape[0]
+        rpy = x_e[:, 3:6] if x_e.shape[1] >= 6 else np.zeros((n, 3))
+        rec.send_columns(f"transforms/{EE_SETPOINT_FRAME}", index, rr.Transform3D.columns(
+            translation=x_e[:, :3], quaternion=quaternion_xyzw(matrices_from_rpy(rpy)),
+            parent_frame=[ROOT_LINK] * n, child_frame=[EE_SETPOINT_FRAME] * n))
+
+    def _log_springs(self, rec: rr.RecordingStream, index: list[Any], tool: Array) -> None:
+        """The three springs along x, y, z of {g}: each one's extension, a staircase from the anchor to {e}."""
+        rr = import_rerun()
+        a = np.asarray(self.spring_anchor_g, dtype=float)
+        d = tool - a
+        corners = np.stack((np.broadcast_to(a, d.shape), a + d * (1, 0, 0), a + d * (1, 1, 0), tool), axis=1)
+        rec.send_columns("world/springs/extension", index, rr.LineStrips3D.columns(
+            strips=list(corners), colors=np.tile(COLOURS["spring"], (tool.shape[0], 1)),
+            radii=np.full(tool.shape[0], 0.006)))
+
+    def _log_trail(self, rec: rr.RecordingStream, times: Array, tool: Array) -> None:
+        """The tool's path: one point per :attr:`trail_period`, the strip so far at each of them."""
+        rr = import_rerun()
+        keep: list[int] = []
+        strips: list[Array] = []
+        for i, t in enumerate(times):
+            if t < self._next_trail_t:
+                continue
+            self._trail.append((float(tool[i, 0]), float(tool[i, 1]), float(tool[i, 2])))
+            del self._trail[:-self.trail_max_points]
+            self._next_trail_t = t + self.trail_period - 1e-9
+            keep.append(i)
+            strips.append(np.array(self._trail))
+        if keep:
+            m = len(keep)
+            rec.send_columns("world/trail", [rr.TimeColumn(TIMELINE, duration=times[keep])], rr.LineStrips3D.columns(
+                strips=strips, colors=np.tile(COLOURS["trail"], (m, 1)), radii=np.full(m, 0.004)))
+
+
+def _primitive(rr: Any, visual: Visual) -> Any:
+    """The Rerun archetype of one URDF primitive at its pose in the link frame."""
+    colour = [tuple(round(255 * c) for c in visual.rgba)]
+    centre = [tuple(visual.translation)]
+    rotation = [rr.Quaternion(xyzw=quaternion_xyzw(visual.rotation))]
+    if visual.shape == "box":
+        return rr.Boxes3D(centers=centre, half_sizes=[tuple(0.5 * s for s in visual.size)], quaternions=rotation,
+                          colors=colour, fill_mode="solid")
+    if visual.shape == "cylinder":
+        return rr.Cylinders3D(centers=centre, radii=[visual.size[0]], lengths=[visual.size[2]], quaternions=rotation,
+                              colors=colour, fill_mode="solid")
+    return rr.Ellipsoids3D(centers=centre, half_sizes=[visual.size], colors=colour, fill_mode="solid")
+
+
+def blueprint(series_views: Sequence[tuple[str, str]] = ()) -> rrb.Blueprint:
+    """The 3D scene on the left, one time-series view per (title, entity root) of ``series_views`` on the right."""
+    rr = import_rerun()
+    rrb = rr.blueprint
+    space = rrb.Spatial3DView(name="UAV-M", origin="/", contents=["+ /uavm/**", "+ /world/**", "+ /transforms/**"])
+    if not series_views:
+        return rrb.Blueprint(space, collapse_panels=True)
+    plots = rrb.Vertical(*(rrb.TimeSeriesView(name=title, origin=root) for title, root in series_views))
+    return rrb.Blueprint(rrb.Horizontal(space, plots, column_shares=[3, 2]), collapse_panels=True)
