@@ -13,7 +13,6 @@ A transform (R, p) of child in parent maps child coordinates to parent ones: x_p
 
 from __future__ import annotations
 
-import math
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -67,26 +66,26 @@ def axis_angle_matrices(axis: Array, angles: Array) -> Array:
 
 
 def quaternion_xyzw(rotations: Array) -> Array:
-    """Unit quaternions (x, y, z, w), w >= 0, of rotation matrices (..., 3, 3) (Shepperd's method)."""
+    """Unit quaternions (x, y, z, w), w >= 0, of rotation matrices (..., 3, 3) (Shepperd's method, per row)."""
     m = np.asarray(rotations, dtype=float)
-    flat = m.reshape(-1, 3, 3)
-    out = np.empty((flat.shape[0], 4))
-    for i, r in enumerate(flat):
-        tr = r[0, 0] + r[1, 1] + r[2, 2]
-        if tr > 0.0:
-            s = 2.0 * math.sqrt(tr + 1.0)
-            q = ((r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s, 0.25 * s)
-        elif r[0, 0] > r[1, 1] and r[0, 0] > r[2, 2]:
-            s = 2.0 * math.sqrt(1.0 + r[0, 0] - r[1, 1] - r[2, 2])
-            q = (0.25 * s, (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s, (r[2, 1] - r[1, 2]) / s)
-        elif r[1, 1] > r[2, 2]:
-            s = 2.0 * math.sqrt(1.0 + r[1, 1] - r[0, 0] - r[2, 2])
-            q = ((r[0, 1] + r[1, 0]) / s, 0.25 * s, (r[1, 2] + r[2, 1]) / s, (r[0, 2] - r[2, 0]) / s)
-        else:
-            s = 2.0 * math.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1])
-            q = ((r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, 0.25 * s, (r[1, 0] - r[0, 1]) / s)
-        out[i] = q if q[3] >= 0.0 else tuple(-c for c in q)
-    return out.reshape((*m.shape[:-2], 4))
+    r = m.reshape(-1, 3, 3)
+    diag = np.stack((r[:, 0, 0], r[:, 1, 1], r[:, 2, 2]), axis=1)
+    trace = diag.sum(axis=1)
+    # the four candidate forms; each row uses the one with the largest (best-conditioned) divisor
+    big = np.column_stack((diag, trace))
+    pick = np.argmax(big, axis=1)
+    s = 2.0 * np.sqrt(np.maximum(1.0 + 2.0 * big[np.arange(r.shape[0]), pick] - trace, 1e-300))
+    d21, d02, d10 = r[:, 2, 1] - r[:, 1, 2], r[:, 0, 2] - r[:, 2, 0], r[:, 1, 0] - r[:, 0, 1]
+    s01, s02, s12 = r[:, 0, 1] + r[:, 1, 0], r[:, 0, 2] + r[:, 2, 0], r[:, 1, 2] + r[:, 2, 1]
+    forms = np.stack((
+        np.column_stack((0.25 * s, s01 / s, s02 / s, d21 / s)),  # x largest
+        np.column_stack((s01 / s, 0.25 * s, s12 / s, d02 / s)),  # y largest
+        np.column_stack((s02 / s, s12 / s, 0.25 * s, d10 / s)),  # z largest
+        np.column_stack((d21 / s, d02 / s, d10 / s, 0.25 * s)),  # w largest
+    ))  # fmt: skip
+    q = forms[pick, np.arange(r.shape[0])]
+    q *= np.where(q[:, 3:4] < 0.0, -1.0, 1.0)
+    return q.reshape((*m.shape[:-2], 4))
 
 
 def matrices_of(quaternions_xyzw: Array) -> Array:

@@ -50,7 +50,7 @@ EE_SETPOINT_FRAME = "ee_setpoint"
 INSTALL_HINT = "pip install 'uavm-sitl[view]'"
 FORCE_SCALE_M_PER_N = 0.01  # the contact arrow: 1 cm per newton (the wall task's ~10-30 N read as 10-30 cm)
 TRAIL_PERIOD_S = 0.1  # one trail point per 0.1 s of simulation time
-TRAIL_MAX_POINTS = 600  # the last 60 s of the path
+TRAIL_MAX_POINTS = 300  # the last 30 s of the path
 WALL_HALF_SPAN_M = (1.5, 1.5)  # the drawn wall: y and z half extents about the vehicle's start
 COLOURS = {"ground": (120, 130, 120, 90), "wall": (170, 110, 70, 110), "spring": (60, 160, 220, 255),
            "anchor": (60, 160, 220, 255), "trail": (230, 60, 60, 255), "force": (220, 30, 200, 255),

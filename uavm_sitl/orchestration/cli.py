@@ -146,7 +146,7 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
     metrics = compute_metrics(scenario, result.series, result.wall_time_s)
     metrics["parameters_changed"] = params.changed()
     metrics["stopped_early"] = result.stopped
-    paths = write_outputs(out, scenario, result.series, metrics)
+    paths = write_outputs(out, scenario, result.series, metrics, wall_x=params["ENV_WALL_X"])
     print(json.dumps({k: metrics[k] for k in _SUMMARY_KEYS}, indent=2))
     for path in paths:
         print(f"wrote {path}")
