@@ -35,7 +35,7 @@ from uavm_sitl.transport.zenoh_security import credentials_argument  # --zenoh-a
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 DEFAULT_TIMEOUT_S = 10.0
-COMMAND_MODULES = ("gcs.commands", "gcs.monitor", "gcs.record", "gcs.recover")
+COMMAND_MODULES = ("gcs.commands", "gcs.monitor", "gcs.record", "gcs.recover", "gcs.view.rrd_command")
 
 
 class _Parser(argparse.ArgumentParser):

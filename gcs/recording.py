@@ -26,6 +26,8 @@ MCAP topics:
 | `uavm/<sysid>/arm/command_wrench` | control step | the same fields: eta_m of eq. (26) without g_m, {f} FLU |
 | `uavm/<sysid>/passivity` | control step | `seq`, `step`, `t`, `E_obs_z`, `E_obs_w` (J), `D_z_pc` (N s/m), `D_w_pc` (N m s/rad), `port_energy_th`, `port_energy_uav`, `port_energy_m`, `port_energy_m_spring_damper` (J), `pc_z_active`, `pc_w_active` (bool) |
 | `uavm/<sysid>/state` | control step | `seq`, `step`, `t`, then `truth` and `estimate`, each {`r_f` {x, y, z} (m, {g} ENU), `quaternion` {x, y, z, w} (gR_f), `v_g` {x, y, z} (m/s, {g}), `w_f` {x, y, z} (rad/s, {f} FLU), `q_m` [6] (rad)}: the plant's truth and the controllers' estimate |
+| `/tf` | 20 ms of simulation time (from `state`) | `foxglove.FrameTransforms`: `fuselage` in `world` ({g} ENU) and every link in its parent at the truth's q_m |
+| `/scene` | first `/tf`, then every 1 s | `foxglove.SceneUpdate`: the URDF's visual primitives, one entity per link in its frame (:mod:`gcs.view.foxglove`) |
 
 The Zenoh topics carry the key expressions and fields of
 `uavm_sitl.contracts.protocol.zenoh_schema` (see its schema); each topic's JSON Schema
@@ -518,6 +520,7 @@ class RecordingWriter:
         self._channels: dict[str, int] = {}
         self.counts: dict[str, int] = {}
         self.closed = False
+        self._scene3d: Any = None  # gcs.view.foxglove.Scene3dTopics, made with the first state sample
 
     def _channel(self, topic: str, schema: dict[str, Any], source: str) -> int:
         channel = self._channels.get(topic)
@@ -546,6 +549,21 @@ class RecordingWriter:
             channel = self._channel(topic, zenoh_schema(_KIND_OF_SAMPLE[type(sample)]), "zenoh")
         self._writer.add_message(channel, log_time_ns, zenoh_json(sample), wall_ns, sample.seq & 0xFFFFFFFF)
         self.counts[topic] += 1
+        if isinstance(sample, StateSample):
+            self._scene(sample, log_time_ns, wall_ns)
+
+    def _scene(self, sample: StateSample, log_time_ns: int, wall_ns: int) -> None:
+        """The robot in 3D for Foxglove (``/tf``, ``/scene``: :mod:`gcs.view.foxglove`) from a state sample."""
+        if self._scene3d is None:
+            from gcs.view.foxglove import Scene3dTopics
+
+            self._scene3d = Scene3dTopics()
+        for topic, schema, doc in self._scene3d.on_state(sample, log_time_ns):
+            channel = self._channels.get(topic)
+            if channel is None:
+                channel = self._channel(topic, schema, "uavm-gcs")
+            self._writer.add_message(channel, log_time_ns, _dumps(doc), wall_ns, self.counts[topic] & 0xFFFFFFFF)
+            self.counts[topic] += 1
 
     def metadata(self, name: str, data: dict[str, Any]) -> None:
         """A metadata record (values stored as strings; non-strings as JSON)."""

@@ -5,6 +5,7 @@ Interface (the live view ``uavm-gcs view`` and the offline ``.rrd`` writers use 
 - :meth:`Scene.from_description` -- the scene of the shipped URDF in an environment ("none", "wall",
   "springs"); :meth:`Scene.log_static` logs the geometry (static), :meth:`Scene.log_pose` one pose,
   :meth:`Scene.log_poses` many at once (columns: what the offline writers use).
+- :func:`pose_rows` -- the rows of a 1 kHz series drawn in 3D (:data:`POSE_PERIOD_S`);
 - :func:`blueprint` -- the layout: the 3D scene beside the plots of :mod:`gcs.view.series`.
 
 Frames and units: {g} ENU world (Rerun's root frame ``tf#/``, z up), {f} the fuselage FLU; the
@@ -49,6 +50,7 @@ WORLD_FRAME = "tf#/"  # the implicit frame of the root entity: what the 3D view 
 EE_SETPOINT_FRAME = "ee_setpoint"
 INSTALL_HINT = "pip install 'uavm-sitl[view]'"
 FORCE_SCALE_M_PER_N = 0.01  # the contact arrow: 1 cm per newton (the wall task's ~10-30 N read as 10-30 cm)
+POSE_PERIOD_S = 0.02  # the offline files draw a pose every 20 ms of simulation time (50 Hz; the plots keep every row)
 TRAIL_PERIOD_S = 0.1  # one trail point per 0.1 s of simulation time
 TRAIL_MAX_POINTS = 300  # the last 30 s of the path
 WALL_HALF_SPAN_M = (1.5, 1.5)  # the drawn wall: y and z half extents about the vehicle's start
@@ -68,6 +70,16 @@ def import_rerun() -> Any:
     except ImportError:
         raise ViewUnavailable(f"the 3D view needs the Rerun SDK: {INSTALL_HINT}") from None
     return rerun
+
+
+def pose_rows(t: Array, period: float = POSE_PERIOD_S) -> Array:
+    """The rows drawn in 3D: the first row of every ``period`` of simulation time (``t``, s), and the last row."""
+    t = np.asarray(t, dtype=float)
+    if t.size == 0:
+        return np.zeros(0, dtype=int)
+    bins = np.floor((t - t[0]) / period + 1e-9).astype(np.int64)
+    rows = np.flatnonzero(np.diff(bins, prepend=bins[0] - 1))
+    return rows if rows[-1] == t.size - 1 else np.append(rows, t.size - 1)
 
 
 def quat_wxyz_to_xyzw(quat_wxyz: Array) -> Array:

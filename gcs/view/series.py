@@ -10,7 +10,7 @@ Interface:
 A name is the entity path under ``plots/``: ``"energy/E_obs_z"`` is plotted in the panel of
 ``plots/energy``. The names the writers use (units in the panel titles):
 
-- ``energy/E_obs_z``, ``energy/E_obs_w`` and their lines ``energy/-E_z(0)``, ``energy/-E_w(0)`` (J; eqs. 24-25:
+- ``energy/E_obs_z``, ``energy/E_obs_w`` and their lines ``energy/-E_z0``, ``energy/-E_w0`` (J, -E(0); eqs. 24-25:
   the PC acts when the observed energy would fall below -E(0));
 - ``pc/z_active``, ``pc/w_active`` (0/1), ``pc/D_z``, ``pc/D_w`` (the PC's damping);
 - ``contact/fx``, ``contact/fy``, ``contact/fz``, ``contact/norm`` (N, {g});

@@ -263,6 +263,9 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     print(f"uavm-sitl demo: first contact at {contact:.3f} s, UAV pushed back {metrics['max_uav_position_deviation_m']:.3f} m,"
           f" PC active {metrics['pc_z_active_steps'] + metrics['pc_w_active_steps']} steps" if contact is not None
           else "uavm-sitl demo: no contact recorded")  # fmt: skip
+    rrd = run / "report" / "wall.rrd"
+    if rrd.is_file():
+        print(f"uavm-sitl demo: the 3D view: rerun {rrd}   (Foxglove/Lichtblick: open {run / 'flight.mcap'})")
     print(run)
     return 0
 

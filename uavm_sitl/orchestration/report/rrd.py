@@ -4,8 +4,8 @@ Interface: :func:`write_rrd` (``uavm-sitl scenario`` and ``uavm-sitl report`` wr
 :func:`uavm_sitl.orchestration.report.write_outputs`), :func:`rrd_series` (the plotted columns, no Rerun).
 
 The columns are those of :mod:`uavm_sitl.orchestration.simulate` (``uav_*`` in {g}, ``ee_sp_*`` = x_e^des in {f},
-``force_*`` in {g}). The poses are drawn every :data:`POSE_PERIOD_S` of simulation time (and at the last
-row); the plots keep every row. The scene and the plots: :mod:`gcs.view.scene`, :mod:`gcs.view.series`.
+``force_*`` in {g}). The poses are drawn every :data:`gcs.view.scene.POSE_PERIOD_S` of simulation time (and at
+the last row); the plots keep every row. The scene and the plots: :mod:`gcs.view.scene`, :mod:`gcs.view.series`.
 """
 
 from __future__ import annotations
@@ -21,22 +21,12 @@ from uavm_sitl.orchestration.report.metrics import ee_step_index
 from uavm_sitl.orchestration.scenarios import Scenario
 
 Array = NDArray[np.float64]
-POSE_PERIOD_S = 0.02  # 50 Hz of simulation time: smooth to the eye, ~1/20 of the 1 kHz rows
 _XYZ = ("x", "y", "z")
 
 
 def _xyz(series: dict[str, Array], prefix: str, suffix: str = "_m") -> Array | None:
     names = [f"{prefix}{a}{suffix}" for a in _XYZ]
     return np.column_stack([series[n] for n in names]) if all(n in series for n in names) else None
-
-
-def pose_rows(t: Array, period: float = POSE_PERIOD_S) -> Array:
-    """The rows drawn in 3D: the first row of every ``period`` of simulation time, and the last row."""
-    if t.size == 0:
-        return np.zeros(0, dtype=int)
-    bins = np.floor((t - t[0]) / period + 1e-9).astype(np.int64)
-    rows = np.flatnonzero(np.diff(bins, prepend=bins[0] - 1))
-    return rows if rows[-1] == t.size - 1 else np.append(rows, t.size - 1)
 
 
 def wall_position(series: dict[str, Array], default: float) -> float:
@@ -58,7 +48,7 @@ def rrd_series(scenario: Scenario, series: dict[str, Array]) -> dict[str, Array]
     out |= {name: series[column] for name, column in pairs.items() if column in series}
     for axis, column in (("z", "E_z_budget_J"), ("w", "E_w_budget_J")):
         if column in series:
-            out[f"energy/-E_{axis}(0)"] = -series[column]
+            out[f"energy/-E_{axis}0"] = -series[column]
     force = _xyz(series, "force_", "_N")
     if force is not None:
         out["contact/norm"] = np.linalg.norm(force, axis=1)
@@ -84,7 +74,7 @@ def rrd_series(scenario: Scenario, series: dict[str, Array]) -> dict[str, Array]
 
 def write_rrd(path: Path, scenario: Scenario, series: dict[str, Array], wall_x: float | None = None) -> Path:
     """Write the run's ``.rrd`` at ``path``; ViewUnavailable (with the install line) without the Rerun SDK."""
-    from gcs.view.scene import Scene, blueprint, import_rerun
+    from gcs.view.scene import Scene, blueprint, import_rerun, pose_rows
     from gcs.view.series import SERIES_VIEWS, log_series_columns
 
     rr = import_rerun()
