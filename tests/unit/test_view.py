@@ -45,6 +45,25 @@ def test_the_ground_kinematics_of_the_urdf_are_pinocchios(uavm) -> None:
     assert robot.path == uavm.urdf_path  # one file for both sides
 
 
+def test_the_visual_geometry_changes_nothing_pinocchio_builds(uavm, tmp_path: Path) -> None:
+    import re
+
+    import pinocchio as pin
+
+    bare = tmp_path / "bare.urdf"
+    bare.write_text(re.sub(r"\s*<visual>.*?</visual>", "", uavm.urdf_path.read_text()))
+    assert "<visual>" in uavm.urdf_path.read_text() and "<visual>" not in bare.read_text()
+    drawn = uavm.model
+    plain = pin.buildModelFromUrdf(str(bare), pin.JointModelFreeFlyer())
+    assert [f.name for f in plain.frames] == [f.name for f in drawn.frames]
+    for a, b in zip(plain.frames, drawn.frames, strict=True):
+        assert np.array_equal(a.placement.homogeneous, b.placement.homogeneous)
+    for a, b in zip(plain.inertias, drawn.inertias, strict=True):
+        assert np.array_equal(a.toDynamicParameters(), b.toDynamicParameters())
+    for a, b in zip(plain.jointPlacements, drawn.jointPlacements, strict=True):
+        assert np.array_equal(a.homogeneous, b.homogeneous)
+
+
 def _chunks(path: Path) -> tuple[dict[str, int], dict[str, list[str]], dict[str, list[Any]]]:
     """Rows per entity (temporal), its timelines, and its sim_time values, as Rerun's reader sees the file."""
     from rerun.chunk import RrdReader
