@@ -558,11 +558,11 @@ class RecordingWriter:
             from gcs.view.foxglove import Scene3dTopics
 
             self._scene3d = Scene3dTopics()
-        for topic, schema, doc in self._scene3d.on_state(sample, log_time_ns):
+        for topic, schema, payload in self._scene3d.on_state(sample, log_time_ns):
             channel = self._channels.get(topic)
             if channel is None:
                 channel = self._channel(topic, schema, "uavm-gcs")
-            self._writer.add_message(channel, log_time_ns, _dumps(doc), wall_ns, self.counts[topic] & 0xFFFFFFFF)
+            self._writer.add_message(channel, log_time_ns, payload, wall_ns, self.counts[topic] & 0xFFFFFFFF)
             self.counts[topic] += 1
 
     def metadata(self, name: str, data: dict[str, Any]) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import subprocess
 import sys
@@ -29,6 +30,10 @@ def test_demo_flies_the_wall_task_and_writes_the_report(tmp_path: Path) -> None:
     assert tlog.recv_match(type="HEARTBEAT", blocking=False) is not None
     recording = read_recording(run / "flight.mcap")
     assert recording is not None
+    assert recording.count("/tf") > 2500 and recording.count("/scene") >= 60  # the robot in 3D for Foxglove (50 Hz, 1 Hz)
+    if importlib.util.find_spec("rerun") is not None:  # the view extra: the 3D view and how to open it
+        assert (run / "report" / "wall.rrd").stat().st_size > 1_000_000
+        assert f"rerun {run / 'report' / 'wall.rrd'}" in result.stdout
     assert "uavm-sitl demo: first contact at 0.31" in result.stdout
     assert _processes_mentioning(str(run)) == []  # the vehicle and the recorder it started are gone
 
