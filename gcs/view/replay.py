@@ -187,8 +187,8 @@ def _environment(replay: Replay, tool: Array, force: Array) -> None:
     pushing = force[touching]
     along_x = bool(np.all(np.abs(pushing[:, 1:]) <= 1e-6 * np.maximum(np.abs(pushing[:, :1]), 1.0)))
     if along_x:
-        first = int(np.flatnonzero(touching)[0])
-        replay.environment, replay.wall_x = "wall", float(tool[max(first - 1, 0), 0])
+        first = int(np.flatnonzero(touching)[0])  # the wall lies between the tool's x before and at the first contact
+        replay.environment, replay.wall_x = "wall", float(0.5 * (tool[max(first - 1, 0), 0] + tool[first, 0]))
     else:
         replay.environment, replay.spring_anchor = "springs", (float(tool[0, 0]), float(tool[0, 1]), float(tool[0, 2]))
 

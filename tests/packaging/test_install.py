@@ -198,6 +198,9 @@ def test_real_commands(venv: Venv) -> None:
     assert isinstance(found, dict)
     upload = venv.run("uavm-gcs", "mission", "upload", found["mission"], *nothing)  # validated by the shipped schema
     assert _one_line_error(upload) == no_vehicle
+    (venv.cwd / "flight.mcap").write_bytes(b"")  # without the view extra the 3D view says what to install, first
+    no_view = "uavm-gcs: error: the 3D view needs the Rerun SDK: pip install 'uavm-sitl[view]'"
+    assert _one_line_error(venv.run("uavm-gcs", "rrd", "flight.mcap")) == no_view
 
     from uavm_sitl.transport.ports import free_layout
 

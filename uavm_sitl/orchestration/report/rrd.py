@@ -30,12 +30,16 @@ def _xyz(series: dict[str, Array], prefix: str, suffix: str = "_m") -> Array | N
 
 
 def wall_position(series: dict[str, Array], default: float) -> float:
-    """The wall's x in the series' {g}: the tool's x at the first contact (penetration 0), else ``default``."""
+    """The wall's x in the series' {g} (a recording's report has its own origin): between the tool's x in the
+    last step before the first contact and in that step (to within one step's travel), else ``default``."""
     force_x, ee_x = series.get("force_x_N"), series.get("ee_world_x_m")
     if force_x is None or ee_x is None:
         return default
     touching = np.flatnonzero(force_x < 0.0)
-    return float(ee_x[touching[0] - 1]) if touching.size and touching[0] > 0 else default
+    if not touching.size or touching[0] == 0:
+        return default
+    k = int(touching[0])
+    return float(0.5 * (ee_x[k - 1] + ee_x[k]))
 
 
 def rrd_series(scenario: Scenario, series: dict[str, Array]) -> dict[str, Array]:
@@ -73,7 +77,10 @@ def rrd_series(scenario: Scenario, series: dict[str, Array]) -> dict[str, Array]
 
 
 def write_rrd(path: Path, scenario: Scenario, series: dict[str, Array], wall_x: float | None = None) -> Path:
-    """Write the run's ``.rrd`` at ``path``; ViewUnavailable (with the install line) without the Rerun SDK."""
+    """Write the run's ``.rrd`` at ``path``; ViewUnavailable (with the install line) without the Rerun SDK.
+
+    ``wall_x``: the wall's x (m, {g}) the run flew with; None: told by the first contact (a recording's report).
+    """
     from gcs.view.scene import Scene, blueprint, import_rerun, pose_rows
     from gcs.view.series import SERIES_VIEWS, log_series_columns
 
@@ -82,7 +89,7 @@ def write_rrd(path: Path, scenario: Scenario, series: dict[str, Array], wall_x: 
     rows = pose_rows(t)
     scene = Scene.from_description(scenario.environment)
     if scenario.environment == "wall":
-        scene.wall_x = wall_position(series, scene.wall_x if wall_x is None else float(wall_x))
+        scene.wall_x = wall_position(series, scene.wall_x) if wall_x is None else float(wall_x)
     rec = rr.RecordingStream("uavm-sitl")
     rec.save(path, default_blueprint=blueprint(SERIES_VIEWS))
     try:
