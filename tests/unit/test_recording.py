@@ -145,7 +145,8 @@ def test_written_files_reopen_with_pymavlink_and_the_mcap_reader(tmp_path: Path)
     with open(path, "rb") as f:
         reader = make_reader(f)
         summary = reader.get_summary()
-        assert summary is not None and summary.statistics.message_count == 20 + 400
+        # and the robot in 3D from the 100 state samples (0.1 s): /tf every 20 ms, /scene with the first
+        assert summary is not None and summary.statistics.message_count == 20 + 400 + 5 + 1
         by_topic: dict[str, list[Any]] = {}
         validators: dict[int, Any] = {}
         for schema, channel, message in reader.iter_messages():
@@ -158,7 +159,7 @@ def test_written_files_reopen_with_pymavlink_and_the_mcap_reader(tmp_path: Path)
             by_topic.setdefault(channel.topic, []).append((message.log_time, message.publish_time, doc))
     assert sorted(by_topic) == [
         "/mavlink/ATTITUDE", "/mavlink/STATUSTEXT", "/mavlink/UAVM_ARM_JOINT_STATE", "/mavlink/UAVM_EE_STATE",
-        "uavm/7/arm/command_wrench", "uavm/7/arm/wrench", "uavm/7/passivity", "uavm/7/state",
+        "/scene", "/tf", "uavm/7/arm/command_wrench", "uavm/7/arm/wrench", "uavm/7/passivity", "uavm/7/state",
     ]  # fmt: skip
     log_time, publish_time, doc = by_topic["uavm/7/passivity"][42]
     assert (log_time, publish_time) == (42_000_000, 1_700_000_000_004_200_000)
