@@ -64,11 +64,11 @@ VELOCITY = (1.92, 1.92, 2.23, 2.23, 3.56, 3.21)  # rad/s
 
 # Visual geometry, metres in each link's frame (drawn only). The fuselage box has the proportions of
 # the uniform box with the paper's inertia (a^2+c^2 : b^2+c^2 : a^2+b^2 = 0.36 : 1.46 : 1.46, so it is
-# long along y); the rotor disc marks the rotor plane, not the real blade radius (which would hide
-# the arm and the wall); the landing gear's skids run between the ground contact's skid ends
+# long along y); the rotor disc marks the rotor plane, not the real blade radius (which would reach
+# through the wall the tool pushes, 0.4 m ahead of {f}); the landing gear's skids run between the ground contact's skid ends
 # (+-GEAR_X, +-GEAR_Y, -GEAR_H) of the registry (firmware_sim/core/ground.py), struts up to the body.
 FUSELAGE_BOX = (0.3, 0.75, 0.22)
-ROTOR_RADIUS, ROTOR_THICKNESS, ROTOR_HEIGHT = 0.55, 0.01, 0.3
+ROTOR_RADIUS, ROTOR_THICKNESS, ROTOR_HEIGHT = 0.35, 0.01, 0.3
 ROTOR_MAST = (0.02, ROTOR_HEIGHT - FUSELAGE_BOX[2] / 2)  # radius, length
 GEAR_X, GEAR_Y, GEAR_H = (PARAMETERS[name].default for name in ("GEAR_X", "GEAR_Y", "GEAR_H"))
 SKID_RADIUS = 0.02

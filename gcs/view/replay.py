@@ -237,12 +237,13 @@ def read_replay(recording: Recording) -> Replay:
 def recording_rrd(mcap: Path, rrd: Path) -> ReplayReport:
     """Write ``rrd`` from the recording ``mcap``; UavmError if it is no MCAP file, ViewUnavailable without Rerun."""
     from gcs.view.scene import Scene, blueprint, import_rerun, pose_rows
-    from gcs.view.series import ROOT, SERIES_VIEWS, log_series_columns
+    from gcs.view.series import ROOT, log_series_columns, views_for
 
     rr = import_rerun()
     replay = read_replay(read_recording(mcap))
     rec = rr.RecordingStream("uavm-gcs")
-    rec.save(rrd, default_blueprint=blueprint(SERIES_VIEWS))
+    start = None if replay.r_f is None or not len(replay.r_f) else tuple(float(c) for c in replay.r_f[0])
+    rec.save(rrd, default_blueprint=blueprint(views_for(replay.series), look_at=start))
     poses = 0
     try:
         scene = Scene.from_description(replay.environment, wall_x=replay.wall_x, spring_anchor_g=replay.spring_anchor)

@@ -99,6 +99,7 @@ class Scene:
     force_scale: float = FORCE_SCALE_M_PER_N
     trail_period: float = TRAIL_PERIOD_S
     trail_max_points: int = TRAIL_MAX_POINTS
+    ground: bool = True  # draw the ground plane z = 0 (the in-process scenarios fly without one)
     _trail: list[tuple[float, float, float]] = field(default_factory=list, repr=False)
     _next_trail_t: float = field(default=-math.inf, repr=False)
     _centre: tuple[float, float, float] | None = field(default=None, repr=False)
@@ -107,20 +108,21 @@ class Scene:
     @classmethod
     def from_description(cls, environment: str = "wall", wall_x: float | None = None,
                          spring_anchor_g: Sequence[float] | None = None, urdf: Path = URDF_PATH,
-                         force_scale: float = FORCE_SCALE_M_PER_N) -> Scene:
-        """The scene of the URDF ``urdf`` (the shipped one) in ``environment``; ``wall_x`` default ENV_WALL_X."""
+                         force_scale: float = FORCE_SCALE_M_PER_N, ground: bool = True) -> Scene:
+        """The scene of the URDF ``urdf`` (the shipped one) in ``environment``; ``wall_x`` default ENV_WALL_X;
+        ``ground``: the vehicle flies above the ground plane z = 0 (firmware-sim), not in free space (scenarios)."""
         if environment not in ("none", "wall", "springs"):
             raise ValueError(f"unknown environment {environment!r} (none, wall, springs)")
         anchor = None if spring_anchor_g is None else tuple(float(c) for c in spring_anchor_g)
         scene = cls(Robot.load(urdf), environment, force_scale=float(force_scale),
-                    spring_anchor_g=anchor)  # type: ignore[arg-type]
+                    spring_anchor_g=anchor, ground=ground)  # type: ignore[arg-type]
         if wall_x is not None:
             scene.wall_x = float(wall_x)
         return scene
 
     # --- static --------------------------------------------------------------------------
     def log_static(self, rec: rr.RecordingStream) -> None:
-        """The links' geometry, the fixed joints, the ground, the set-point axes (static); the environment
+        """The links' geometry, the fixed joints, the ground (if drawn), the set-point axes (static); the environment
         once its place is known (the wall here; the springs' anchor with the first pose unless given)."""
         rr = import_rerun()
         for link in self.robot.links:
@@ -135,8 +137,9 @@ class Scene:
                 rec.log(f"transforms/{joint.child}", rr.Transform3D(
                     translation=translation[0], quaternion=quaternion_xyzw(rotation[0]),
                     parent_frame=joint.parent, child_frame=joint.child), static=True)
-        rec.log("world/ground", rr.Boxes3D(centers=[(0.0, 0.0, -0.005)], half_sizes=[(5.0, 5.0, 0.005)],
-                                           colors=[COLOURS["ground"]], fill_mode="solid"), static=True)
+        if self.ground:
+            rec.log("world/ground", rr.Boxes3D(centers=[(0.0, 0.0, -0.005)], half_sizes=[(5.0, 5.0, 0.005)],
+                                               colors=[COLOURS["ground"]], fill_mode="solid"), static=True)
         rec.log("world/ee_setpoint", rr.CoordinateFrame(EE_SETPOINT_FRAME), rr.TransformAxes3D(0.08), static=True)
         self._log_environment(rec)
 
@@ -266,11 +269,20 @@ def _primitive(rr: Any, visual: Visual) -> Any:
     return rr.Ellipsoids3D(centers=centre, half_sizes=[visual.size], colors=colour, fill_mode="solid")
 
 
-def blueprint(series_views: Sequence[tuple[str, str]] = ()) -> rrb.Blueprint:
-    """The 3D scene on the left, one time-series view per (title, entity root) of ``series_views`` on the right."""
+def blueprint(series_views: Sequence[tuple[str, str]] = (), look_at: Sequence[float] | None = None) -> rrb.Blueprint:
+    """The 3D scene on the left, one time-series view per (title, entity root) of ``series_views`` on the right.
+
+    ``look_at`` (m, {g}): where the camera looks first (the vehicle's start), from 2.5 m behind-left and 1.2 m
+    above; None: Rerun's own choice (the whole scene).
+    """
     rr = import_rerun()
     rrb = rr.blueprint
-    space = rrb.Spatial3DView(name="UAV-M", origin="/", contents=["+ /uavm/**", "+ /world/**", "+ /transforms/**"])
+    eye = None
+    if look_at is not None:
+        x, y, z = (float(c) for c in look_at)
+        eye = rrb.EyeControls3D(position=(x - 2.0, y - 1.5, z + 1.2), look_target=(x + 0.3, y, z - 0.3), eye_up=(0.0, 0.0, 1.0))
+    space = rrb.Spatial3DView(name="UAV-M", origin="/", contents=["+ /uavm/**", "+ /world/**", "+ /transforms/**"],
+                              eye_controls=eye)
     if not series_views:
         return rrb.Blueprint(space, collapse_panels=True)
     plots = rrb.Vertical(*(rrb.TimeSeriesView(name=title, origin=root) for title, root in series_views))

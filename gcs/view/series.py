@@ -5,7 +5,8 @@ Interface:
 - :func:`log_series` -- one value per name at simulation time ``t`` (s) (the live view);
 - :func:`log_series_columns` -- whole columns at once (the offline ``.rrd`` writers: a scenario's
   60,000-90,000 steps at 1 kHz are kept whole, sent as columns);
-- :data:`SERIES_VIEWS` -- the plot panels and the entity root each one shows (:func:`gcs.view.scene.blueprint`).
+- :data:`SERIES_VIEWS` -- the plot panels and the entity root each one shows (:func:`gcs.view.scene.blueprint`);
+  :func:`views_for` those of some series.
 
 A name is the entity path under ``plots/``: ``"energy/E_obs_z"`` is plotted in the panel of
 ``plots/energy``. The names the writers use (units in the panel titles):
@@ -23,7 +24,7 @@ A name is the entity path under ``plots/``: ``"energy/E_obs_z"`` is plotted in t
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -43,6 +44,12 @@ SERIES_VIEWS: tuple[tuple[str, str], ...] = (
     ("UAV position error r_f - r_f^des (m)", f"{ROOT}/uav_error"),
     ("estimate against truth (m)", f"{ROOT}/estimate"),
 )
+
+
+def views_for(names: Iterable[str]) -> tuple[tuple[str, str], ...]:
+    """The :data:`SERIES_VIEWS` that have one of the series ``names`` (an ideal run has no estimate panel)."""
+    roots = {f"{ROOT}/{name.split('/', 1)[0]}" for name in names}
+    return tuple(view for view in SERIES_VIEWS if view[1] in roots)
 
 
 def log_series(rec: rr.RecordingStream, t: float, values: Mapping[str, float]) -> None:

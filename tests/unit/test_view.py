@@ -101,8 +101,9 @@ def test_the_rrd_of_a_wall_flight_has_the_scene_and_the_plots_on_simulation_time
         assert rows[f"/transforms/{frame}"] == poses.size  # one frame of transforms per drawn pose
         assert np.allclose(np.array(times[f"/transforms/{frame}"], dtype="timedelta64[ns]").astype(float) * 1e-9,
                            series["t_s"][poses])
-    for static in ("/uavm/fuselage/visual_0", "/uavm/tool/visual_1", "/transforms/tool", "/world/wall", "/world/ground"):
+    for static in ("/uavm/fuselage/visual_0", "/uavm/tool/visual_1", "/transforms/tool", "/world/wall"):
         assert timelines[static] == []  # static
+    assert "/world/ground" not in rows  # the in-process scenario flies in free space
     for entity in ("/world/contact_force", "/world/ee_setpoint", "/world/uav_setpoint", "/transforms/ee_setpoint"):
         assert entity in rows
     n = series["t_s"].size

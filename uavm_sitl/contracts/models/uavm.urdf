@@ -5,7 +5,7 @@
     <inertial><origin xyz="0 0 0.0" rpy="0 0 0"/><mass value="37.6"/><inertia ixx="1.46" ixy="0" ixz="0" iyy="0.36" iyz="0" izz="1.46"/></inertial>
     <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.3 0.75 0.22"/></geometry><material name="body"><color rgba="0.25 0.32 0.42 1"/></material></visual>
     <visual><origin xyz="0 0 0.205" rpy="0 0 0"/><geometry><cylinder radius="0.02" length="0.19"/></geometry><material name="gear"><color rgba="0.15 0.15 0.15 1"/></material></visual>
-    <visual><origin xyz="0 0 0.3" rpy="0 0 0"/><geometry><cylinder radius="0.55" length="0.01"/></geometry><material name="rotor"><color rgba="0.6 0.6 0.65 0.35"/></material></visual>
+    <visual><origin xyz="0 0 0.3" rpy="0 0 0"/><geometry><cylinder radius="0.35" length="0.01"/></geometry><material name="rotor"><color rgba="0.6 0.6 0.65 0.35"/></material></visual>
     <visual><origin xyz="0 -0.32 -0.63" rpy="0 1.570796327 0"/><geometry><cylinder radius="0.02" length="0.6"/></geometry><material name="gear"><color rgba="0.15 0.15 0.15 1"/></material></visual>
     <visual><origin xyz="-0.24 -0.32 -0.37" rpy="0 0 0"/><geometry><cylinder radius="0.02" length="0.52"/></geometry><material name="gear"><color rgba="0.15 0.15 0.15 1"/></material></visual>
     <visual><origin xyz="0.24 -0.32 -0.37" rpy="0 0 0"/><geometry><cylinder radius="0.02" length="0.52"/></geometry><material name="gear"><color rgba="0.15 0.15 0.15 1"/></material></visual>

@@ -82,16 +82,18 @@ def write_rrd(path: Path, scenario: Scenario, series: dict[str, Array], wall_x: 
     ``wall_x``: the wall's x (m, {g}) the run flew with; None: told by the first contact (a recording's report).
     """
     from gcs.view.scene import Scene, blueprint, import_rerun, pose_rows
-    from gcs.view.series import SERIES_VIEWS, log_series_columns
+    from gcs.view.series import log_series_columns, views_for
 
     rr = import_rerun()
     t = series["t_s"]
     rows = pose_rows(t)
-    scene = Scene.from_description(scenario.environment)
+    scene = Scene.from_description(scenario.environment, ground=False)  # free space: a scenario, a report's own origin
     if scenario.environment == "wall":
         scene.wall_x = wall_position(series, scene.wall_x) if wall_x is None else float(wall_x)
     rec = rr.RecordingStream("uavm-sitl")
-    rec.save(path, default_blueprint=blueprint(SERIES_VIEWS))
+    start = (float(series["uav_x_m"][0]), float(series["uav_y_m"][0]), float(series["uav_z_m"][0])) if t.size else None
+    plotted = rrd_series(scenario, series)
+    rec.save(path, default_blueprint=blueprint(views_for(plotted), look_at=start))
     try:
         scene.log_static(rec)
         r_f = _xyz(series, "uav_")[rows]
@@ -107,7 +109,7 @@ def write_rrd(path: Path, scenario: Scenario, series: dict[str, Array], wall_x: 
             uav_setpoint_g=None if uav_sp is None else uav_sp[rows],
             r_f_estimate=None if estimate is None else estimate[rows],
         )  # fmt: skip
-        log_series_columns(rec, t, rrd_series(scenario, series))
+        log_series_columns(rec, t, plotted)
     finally:
         rec.flush()
         rec.disconnect()
