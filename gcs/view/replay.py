@@ -106,8 +106,9 @@ def _poses_from_state(recording: Recording, topic: str, replay: Replay) -> None:
     replay.quat_wxyz = q
     replay.q_m = np.array([[_num(v) for v in s["q_m"]] for s in truth])
     estimate = np.array([_vec(m.data["estimate"], "r_f") for m in messages])
-    if not np.allclose(estimate, replay.r_f, equal_nan=True):
-        replay.r_f_estimate = estimate
+    if np.array_equal(estimate, replay.r_f, equal_nan=True):
+        return  # ideal sensing: the estimate is the truth
+    replay.r_f_estimate = estimate
     replay.add("estimate/error", replay.t_pose, np.linalg.norm(estimate - replay.r_f, axis=1))
     for i, a in enumerate("xyz"):
         replay.add(f"estimate/{a}/truth", replay.t_pose, replay.r_f[:, i])

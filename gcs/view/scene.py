@@ -122,7 +122,7 @@ class Scene:
 
     # --- static --------------------------------------------------------------------------
     def log_static(self, rec: rr.RecordingStream) -> None:
-        """The links' geometry, the fixed joints, the ground (if drawn), the set-point axes (static); the environment
+        """The links' geometry, the fixed joints, the ground (if drawn) (static); the environment
         once its place is known (the wall here; the springs' anchor with the first pose unless given)."""
         rr = import_rerun()
         for link in self.robot.links:
@@ -140,7 +140,6 @@ class Scene:
         if self.ground:
             rec.log("world/ground", rr.Boxes3D(centers=[(0.0, 0.0, -0.005)], half_sizes=[(5.0, 5.0, 0.005)],
                                                colors=[COLOURS["ground"]], fill_mode="solid"), static=True)
-        rec.log("world/ee_setpoint", rr.CoordinateFrame(EE_SETPOINT_FRAME), rr.TransformAxes3D(0.08), static=True)
         self._log_environment(rec)
 
     def _log_environment(self, rec: rr.RecordingStream) -> None:
@@ -200,6 +199,9 @@ class Scene:
         if contact_force_g is not None:
             self._log_force(rec, index, tool, as_rows(contact_force_g, 3))
         if ee_setpoint_f is not None:
+            if 2 not in self._static_logged:  # the frame's axes once its transform exists (a view warns of a frame without one)
+                rec.log("world/ee_setpoint", rr.CoordinateFrame(EE_SETPOINT_FRAME), rr.TransformAxes3D(0.08), static=True)
+                self._static_logged.add(2)
             self._log_ee_setpoint(rec, index, np.asarray(ee_setpoint_f, dtype=float).reshape(n, -1))
         if uav_setpoint_g is not None:
             sp = as_rows(uav_setpoint_g, 3)
