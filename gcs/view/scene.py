@@ -103,7 +103,7 @@ class Scene:
     _trail: list[tuple[float, float, float]] = field(default_factory=list, repr=False)
     _next_trail_t: float = field(default=-math.inf, repr=False)
     _centre: tuple[float, float, float] | None = field(default=None, repr=False)
-    _static_logged: set[int] = field(default_factory=set, repr=False)
+    _logged: set[str] = field(default_factory=set, repr=False)  # the static parts drawn once their place is known
 
     @classmethod
     def from_description(cls, environment: str = "wall", wall_x: float | None = None,
@@ -122,8 +122,8 @@ class Scene:
 
     # --- static --------------------------------------------------------------------------
     def log_static(self, rec: rr.RecordingStream) -> None:
-        """The links' geometry, the fixed joints, the ground (if drawn) (static); the environment
-        once its place is known (the wall here; the springs' anchor with the first pose unless given)."""
+        """The links' geometry, the fixed joints, the ground (if drawn), all static; the environment once its
+        place is known (the wall about the first pose; the springs' anchor here if given, else the tool's first position)."""
         rr = import_rerun()
         for link in self.robot.links:
             rec.log(f"uavm/{link}", rr.CoordinateFrame(link), static=True)
@@ -144,16 +144,16 @@ class Scene:
 
     def _log_environment(self, rec: rr.RecordingStream) -> None:
         rr = import_rerun()
-        if self.environment == "wall" and 0 not in self._static_logged:
-            cy, cz = (0.0, 1.5) if self._centre is None else (self._centre[1], self._centre[2])
+        if self.environment == "wall" and self._centre is not None and "wall" not in self._logged:
+            _, cy, cz = self._centre  # the plane drawn about the vehicle's first position
             rec.log("world/wall", rr.Boxes3D(centers=[(self.wall_x + 0.01, cy, cz)],
                                              half_sizes=[(0.01, *WALL_HALF_SPAN_M)],
                                              colors=[COLOURS["wall"]], fill_mode="solid", labels=["wall"]), static=True)
-            self._static_logged.add(0)
-        if self.environment == "springs" and self.spring_anchor_g is not None and 1 not in self._static_logged:
+            self._logged.add("wall")
+        if self.environment == "springs" and self.spring_anchor_g is not None and "anchor" not in self._logged:
             rec.log("world/springs/anchor", rr.Points3D([self.spring_anchor_g], radii=0.025,
                                                         colors=[COLOURS["anchor"]], labels=["spring anchor"]), static=True)
-            self._static_logged.add(1)
+            self._logged.add("anchor")
 
     # --- poses ---------------------------------------------------------------------------
     def log_pose(self, rec: rr.RecordingStream, t: float, r_f: Sequence[float], quat_wxyz: Sequence[float],
@@ -199,9 +199,9 @@ class Scene:
         if contact_force_g is not None:
             self._log_force(rec, index, tool, as_rows(contact_force_g, 3))
         if ee_setpoint_f is not None:
-            if 2 not in self._static_logged:  # the frame's axes once its transform exists (a view warns of a frame without one)
+            if "ee_setpoint" not in self._logged:  # the axes once the frame has a transform (a view warns otherwise)
                 rec.log("world/ee_setpoint", rr.CoordinateFrame(EE_SETPOINT_FRAME), rr.TransformAxes3D(0.08), static=True)
-                self._static_logged.add(2)
+                self._logged.add("ee_setpoint")
             self._log_ee_setpoint(rec, index, np.asarray(ee_setpoint_f, dtype=float).reshape(n, -1))
         if uav_setpoint_g is not None:
             sp = as_rows(uav_setpoint_g, 3)
