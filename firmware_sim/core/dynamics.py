@@ -103,10 +103,19 @@ class Dynamics:
         ``fuselage_wrench``: an external body wrench on the fuselage (N x3, N*m x3, in {f} about
         the origin of {f}), e.g. the ground's; None (the default) applies none.
         """
+        # tau_b + drag.wrench(V_f) on the fuselage, tau_b - b qdot_m on the joints
+        return self.acceleration_under(q, v, tau_b - self.passive_damping() * v, ee_body_wrench, fuselage_wrench)
+
+    def passive_damping(self) -> Array:
+        """diag of the plant's passive damping per velocity: fuselage drag (c_xy, c_xy, c_z, c_rot x3), joint b."""
         if self._damping_of != (self.drag, self.joint_damping):  # first call, or drag / b replaced
             self._update_passive_damping()
-        # tau_b + drag.wrench(V_f) on the fuselage, tau_b - b qdot_m on the joints
-        tau = tau_b - self._damping * v
+        return self._damping
+
+    def acceleration_under(
+        self, q: Array, v: Array, tau: Array, ee_body_wrench: Array, fuselage_wrench: Array | None = None
+    ) -> Array:
+        """ABA for the total generalised effort ``tau`` (12, passive damping included) and the external wrenches."""
         force = self._ee_force
         force.vector = ee_body_wrench
         self._fext[self._ee_joint] = self._ee_in_joint.act(force)
@@ -138,6 +147,10 @@ class Dynamics:
         v_next = v + a * dt
         q_next = pin.integrate(self.model, q, v_next * dt)
         return q_next, v_next
+
+    def integrate(self, q: Array, dq: Array) -> Array:
+        """q (+) dq on the configuration manifold (the free-flyer's SE(3) exponential)."""
+        return pin.integrate(self.model, q, dq)
 
     # --- quantities the tests and energy checks use ---------------------------------
     def kinetic_energy(self, q: Array, v: Array) -> float:

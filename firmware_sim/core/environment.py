@@ -20,6 +20,7 @@ from typing import Literal, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from firmware_sim.core.jit import kernel
 from uavm_sitl.contracts.errors import ScenarioError
 
 Array = NDArray[np.float64]
@@ -36,12 +37,39 @@ class Environment(Protocol):
         ...
 
 
+# The compiled step's view of an environment: a kind code and six floats.
+NONE, WALL, SPRINGS = 0, 1, 2
+KIND_CODES: dict[EnvironmentKind, int] = {"none": NONE, "wall": WALL, "springs": SPRINGS}
+ENVIRONMENT_SIZE = 6  # wall: x_wall, stiffness, damping; springs: stiffness, damping, -, anchor (3)
+
+
+@kernel
+def environment_force(kind: int, environment: Array, r_e: Array, v_e: Array, out: Array) -> None:
+    """The force (N, {g}) on {e} at r_e (m) moving at v_e (m/s, both {g}), into ``out`` (3).
+
+    Wall (Task 1): a unilateral spring-damper on the plane x = x_wall, pushing along -x
+    only while penetrated and never pulling. Springs (Task 2): three springs along the
+    axes of {g} anchored at a point, each with a viscous damper. Free space: no force.
+    """
+    out[0] = out[1] = out[2] = 0.0
+    if kind == WALL:
+        penetration = r_e[0] - environment[0]
+        if penetration > 0.0:
+            out[0] = -max(environment[1] * penetration + environment[2] * v_e[0], 0.0)
+    elif kind == SPRINGS:
+        for i in range(3):
+            out[i] = -environment[0] * (r_e[i] - environment[3 + i]) - environment[1] * v_e[i]
+
+
 @dataclass(frozen=True)
 class FreeSpace:
     kind: EnvironmentKind = "none"
 
     def force(self, r_e: Array, v_e: Array) -> Array:
         return np.zeros(3)
+
+    def array(self) -> Array:
+        return np.zeros(ENVIRONMENT_SIZE)
 
 
 @dataclass(frozen=True)
@@ -52,11 +80,13 @@ class Wall:
     kind: EnvironmentKind = "wall"
 
     def force(self, r_e: Array, v_e: Array) -> Array:
-        penetration = r_e[0] - self.x_wall
-        if penetration <= 0.0:
-            return np.zeros(3)
-        push = max(self.stiffness * penetration + self.damping * v_e[0], 0.0)
-        return np.array((-push, 0.0, 0.0))
+        out = np.empty(3)
+        environment_force(WALL, self.array(), np.asarray(r_e, dtype=float), np.asarray(v_e, dtype=float), out)
+        return out
+
+    def array(self) -> Array:
+        """The wall packed for :func:`environment_force` (:data:`ENVIRONMENT_SIZE`)."""
+        return np.array((self.x_wall, self.stiffness, self.damping, 0.0, 0.0, 0.0))
 
 
 @dataclass(frozen=True)
@@ -67,7 +97,13 @@ class Springs:
     kind: EnvironmentKind = "springs"
 
     def force(self, r_e: Array, v_e: Array) -> Array:
-        return -self.stiffness * (r_e - self.anchor) - self.damping * v_e
+        out = np.empty(3)
+        environment_force(SPRINGS, self.array(), np.asarray(r_e, dtype=float), np.asarray(v_e, dtype=float), out)
+        return out
+
+    def array(self) -> Array:
+        """The springs packed for :func:`environment_force` (:data:`ENVIRONMENT_SIZE`)."""
+        return np.array((self.stiffness, self.damping, 0.0, *self.anchor))
 
 
 def make_environment(kind: str, params: Mapping[str, float], ee_start: Array) -> Environment:

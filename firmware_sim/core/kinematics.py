@@ -13,12 +13,13 @@ Pure computation: no I/O, no clock.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from firmware_sim.core.jit import kernel
 from uavm_sitl.contracts.rotations import (
     Rows,
     mat3_T_mat3,
@@ -33,36 +34,114 @@ from uavm_sitl.contracts.rotations import (
 Array = NDArray[np.float64]
 
 
-@dataclass(slots=True)
+# Layout of the packed vector :func:`sense_terms` fills (offsets into ``Sensed.packed``).
+R_F, R_F_MAT, PHI_F, COM_F, X_E, V_E_WORLD, Q_M = 0, 3, 12, 15, 18, 24, 27
+T_MAT, XDOT_E, J_EQ, XI_Q, R_E, R_E_MAT = 33, 69, 75, 111, 123, 126
+SENSED_SIZE = 135
+
+
 class Sensed:
     """Full state of the UAV-M at one instant, in the paper's frames and SI units.
 
-    Built once per control step and only read afterwards (not frozen: a frozen
-    dataclass costs microseconds per step to build). To save allocations most
-    fields are views of a few arrays: v_f, w_f, qdot_m of xi_q; J_ef of the frame
-    Jacobian; R_fe of T; r_e, R_e of the 4x4 pose gT_e; r_f, R_f, phi_f, q_m, com_f,
-    x_e, v_e_world and T of one packed vector.
+    Built once per control step and only read afterwards. Every field is a view of one
+    packed vector (:data:`SENSED_SIZE` floats, filled by the compiled :func:`sense_terms`)
+    made when it is read, plus the frame Jacobian and g(q): building it costs one object.
     """
 
-    r_f: Array  # g r_f (m), UAV position in {g} (ENU)
-    R_f: Array  # gR_f, rotation {g} <- {f}
-    phi_f: Array  # g phi_f (rad), RPY of gR_f
-    v_f: Array  # body linear velocity of {f} (m/s, in {f})
-    w_f: Array  # body angular velocity of {f} (rad/s, in {f})
-    q_m: Array  # joint angles (rad)
-    qdot_m: Array  # joint rates (rad/s)
-    xi_q: Array  # (V_f, qdot_m)
-    gravity: Array  # g(q) of eq. (2), 12 entries: (g_t, g_r, g_m)
-    com_f: Array  # ^f r_CoM/f (m)
-    x_e: Array  # (^f r_e/f, ^f phi_e), Section II
-    xdot_e: Array  # Lemma 2
-    R_fe: Array  # ^fR_e
-    J_ef: Array  # 6x6
-    J_eq: Array  # 6x6
-    T: Array  # 6x6
-    r_e: Array  # g r_e (m), end-effector position in {g}
-    R_e: Array  # gR_e
-    v_e_world: Array  # velocity of the origin of {e} in {g} (m/s)
+    __slots__ = ("gravity", "jacobian", "packed")
+
+    def __init__(self, packed: Array, jacobian: Array, gravity: Array) -> None:
+        self.packed = packed  # see the offsets above
+        self.jacobian = jacobian  # 6x12 body Jacobian of {e} (LOCAL): (J_ef, J_eq)
+        self.gravity = gravity  # g(q) of eq. (2), 12 entries: (g_t, g_r, g_m)
+
+    r_f = property(lambda self: self.packed[0:3], doc="g r_f (m), UAV position in {g} (ENU)")
+    R_f = property(lambda self: self.packed[3:12].reshape(3, 3), doc="gR_f, rotation {g} <- {f}")
+    phi_f = property(lambda self: self.packed[12:15], doc="g phi_f (rad), RPY of gR_f")
+    com_f = property(lambda self: self.packed[15:18], doc="^f r_CoM/f (m)")
+    x_e = property(lambda self: self.packed[18:24], doc="(^f r_e/f, ^f phi_e), Section II")
+    v_e_world = property(lambda self: self.packed[24:27], doc="velocity of the origin of {e} in {g} (m/s)")
+    q_m = property(lambda self: self.packed[27:33], doc="joint angles (rad)")
+    T = property(lambda self: self.packed[33:69].reshape(6, 6), doc="T = diag(^fR_e, ^eQ_f^-1), Lemma 2")
+    R_fe = property(lambda self: self.packed[33:69].reshape(6, 6)[:3, :3], doc="^fR_e")
+    xdot_e = property(lambda self: self.packed[69:75], doc="T J_eq qdot_m, Lemma 2")
+    J_eq = property(lambda self: self.packed[75:111].reshape(6, 6), doc="6x6, V_e = J_ef V_f + J_eq qdot_m")
+    J_ef = property(lambda self: self.jacobian[:, :6], doc="6x6")
+    xi_q = property(lambda self: self.packed[111:123], doc="(V_f, qdot_m)")
+    v_f = property(lambda self: self.packed[111:114], doc="body linear velocity of {f} (m/s, in {f})")
+    w_f = property(lambda self: self.packed[114:117], doc="body angular velocity of {f} (rad/s, in {f})")
+    qdot_m = property(lambda self: self.packed[117:123], doc="joint rates (rad/s)")
+    r_e = property(lambda self: self.packed[123:126], doc="g r_e (m), end-effector position in {g}")
+    R_e = property(lambda self: self.packed[126:135].reshape(3, 3), doc="gR_e")
+
+
+_quaternion_rows = kernel(quaternion_rows)
+_mat3_T_mat3 = kernel(mat3_T_mat3)
+_mat3_T_vec = kernel(mat3_T_vec)
+_mat3_vec = kernel(mat3_vec)
+_rpy_angles = kernel(rpy_angles)
+_rate_map_inverse_rows = kernel(rate_map_inverse_rows)
+
+
+@kernel
+def sense_terms(q: Array, v: Array, T_e: Array, jacobian: Array, com_world: Array, out: Array) -> None:
+    """Fill ``out`` (:data:`SENSED_SIZE`) from (q, v) and the Pinocchio results for them.
+
+    ``T_e``: gT_e (4x4) of {e}; ``jacobian``: its LOCAL frame Jacobian (6x12);
+    ``com_world``: the CoM (m, {g}). gT_f comes straight from q (the free-flyer root).
+    """
+    x, y, z = q[0], q[1], q[2]
+    R_f = _quaternion_rows((q[3], q[4], q[5], q[6]))
+    R_e = (
+        (T_e[0, 0], T_e[0, 1], T_e[0, 2]),
+        (T_e[1, 0], T_e[1, 1], T_e[1, 2]),
+        (T_e[2, 0], T_e[2, 1], T_e[2, 2]),
+    )
+    R_fe = _mat3_T_mat3(R_f, R_e)  # ^fR_e = R_f^T R_e
+    r_ef = _mat3_T_vec(R_f, (T_e[0, 3] - x, T_e[1, 3] - y, T_e[2, 3] - z))  # ^f r_e/f = R_f^T (r_e - r_f)
+    phi_e = _rpy_angles(R_fe)
+    Q_inv = _rate_map_inverse_rows(phi_e[0], phi_e[1])
+    l0 = l1 = l2 = 0.0
+    for k in range(12):  # the linear part of V_e = J xi_q
+        l0 += jacobian[0, k] * v[k]
+        l1 += jacobian[1, k] * v[k]
+        l2 += jacobian[2, k] * v[k]
+    linear = (l0, l1, l2)
+    v_e_world = _mat3_vec(R_e, linear)  # gR_e times the linear part of V_e
+    com_f = _mat3_T_vec(R_f, (com_world[0] - x, com_world[1] - y, com_world[2] - z))  # R_f^T (com - r_f)
+    phi_f = _rpy_angles(R_f)
+    out[0], out[1], out[2] = x, y, z
+    for i in range(3):
+        for j in range(3):
+            out[3 + 3 * i + j] = R_f[i][j]
+            out[126 + 3 * i + j] = R_e[i][j]
+        out[12 + i] = phi_f[i]
+        out[15 + i] = com_f[i]
+        out[18 + i] = r_ef[i]
+        out[21 + i] = phi_e[i]
+        out[24 + i] = v_e_world[i]
+        out[123 + i] = T_e[i, 3]
+    for i in range(6):
+        out[27 + i] = q[7 + i]
+    T = out[33:69].reshape(6, 6)  # T = diag(^fR_e, ^eQ_f^-1), Lemma 2
+    T[:, :] = 0.0
+    for i in range(3):
+        for j in range(3):
+            T[i, j] = R_fe[i][j]
+            T[3 + i, 3 + j] = Q_inv[i][j]
+    J_eq = out[75:111].reshape(6, 6)
+    J_eq[:, :] = jacobian[:, 6:]
+    for k in range(12):
+        out[111 + k] = v[k]
+    qdot_m = v[6:]
+    for i in range(6):  # xdot_e = T J_eq qdot_m (Lemma 2)
+        acc = 0.0
+        for j in range(6):
+            inner = 0.0
+            for k in range(6):
+                inner += J_eq[j, k] * qdot_m[k]
+            acc += T[i, j] * inner
+        out[69 + i] = acc
 
 
 def sense(model: pin.Model, ee_frame_id: int, data: pin.Data, q: Array, v: Array) -> Sensed:
@@ -70,64 +149,23 @@ def sense(model: pin.Model, ee_frame_id: int, data: pin.Data, q: Array, v: Array
 
     ``model`` carries the gravity used for g(q) (the dynamics' copy of the UAV-M model).
     """
+    jacobian, T_e, gravity, com_world = pinocchio_terms(model, ee_frame_id, data, q)
+    packed = np.empty(SENSED_SIZE)
+    sense_terms(q, v, T_e, jacobian, com_world, packed)
+    return Sensed(packed, jacobian, gravity)
+
+
+def pinocchio_terms(model: pin.Model, ee_frame_id: int, data: pin.Data, q: Array) -> tuple[Array, Array, Array, Array]:
+    """(frame Jacobian of {e} (LOCAL), gT_e, g(q), CoM in {g}): the Pinocchio passes a step needs for q, once each."""
     pin.computeJointJacobians(model, data, q)
-    ee = pin.updateFramePlacement(model, data, ee_frame_id)
-    jac = pin.getFrameJacobian(model, data, ee_frame_id, pin.LOCAL)
+    T_e = pin.updateFramePlacement(model, data, ee_frame_id).homogeneous
+    jacobian = pin.getFrameJacobian(model, data, ee_frame_id, pin.LOCAL)
     gravity = pin.computeGeneralizedGravity(model, data, q)
     if not gravity.flags.owndata:  # a view of data.g would change with the next step
         gravity = gravity.copy()
     # CoM from the placements data.oMi the two calls above computed for q (no third kinematics pass)
-    com_world = pin.centerOfMass(model, data, pin.KinematicLevel.POSITION, False).tolist()
-
-    # Poses on Python floats. gT_f comes straight from q (the free-flyer root, model.uav_pose).
-    q_values = q.tolist()
-    x, y, z = r_f = q_values[:3]
-    R_f = quaternion_rows(q_values[3:7])
-    T_e = ee.homogeneous  # gT_e (a copy)
-    (e00, e01, e02, e03), (e10, e11, e12, e13), (e20, e21, e22, e23), _ = T_e.tolist()
-    R_e = ((e00, e01, e02), (e10, e11, e12), (e20, e21, e22))
-    R_fe = mat3_T_mat3(R_f, R_e)  # ^fR_e = R_f^T R_e
-    r_ef = mat3_T_vec(R_f, (e03 - x, e13 - y, e23 - z))  # ^f r_e/f = R_f^T (r_e - r_f)
-    phi_e = rpy_angles(R_fe)
-    Q_inv = rate_map_inverse_rows(phi_e[0], phi_e[1])
-
-    xi_q = v.copy()
-    v_e_world = mat3_vec(R_e, jac[:3].dot(xi_q).tolist())  # gR_e times the linear part of V_e
-    c0, c1, c2 = com_world
-    com_f = mat3_T_vec(R_f, (c0 - x, c1 - y, c2 - z))  # R_f^T (com - r_f)
-
-    # The small results and T are views of one array: one allocation instead of ten.
-    packed = np.fromiter(
-        (*r_f, *R_f[0], *R_f[1], *R_f[2], *rpy_angles(R_f), *com_f, *r_ef, *phi_e, *v_e_world, *q_values[7:])
-        + _block_diagonal_entries(R_fe, Q_inv),  # T = diag(^fR_e, ^eQ_f^-1), Lemma 2
-        float,
-        69,
-    )
-    T = packed[33:69].reshape(6, 6)
-    J_eq = jac[:, 6:].copy()  # contiguous: the products with it are cheaper
-    qdot_m = xi_q[6:]
-    # positional: keyword matching costs ~1 us for 19 fields
-    return Sensed(
-        packed[0:3],  # r_f
-        packed[3:12].reshape(3, 3),  # R_f
-        packed[12:15],  # phi_f
-        xi_q[:3],  # v_f
-        xi_q[3:6],  # w_f
-        packed[27:33],  # q_m
-        qdot_m,
-        xi_q,
-        gravity,
-        packed[15:18],  # com_f
-        packed[18:24],  # x_e
-        T.dot(J_eq.dot(qdot_m)),  # xdot_e = T J_eq qdot_m (Lemma 2)
-        T[:3, :3],  # R_fe
-        jac[:, :6],  # J_ef
-        J_eq,
-        T,
-        T_e[:3, 3],  # r_e
-        T_e[:3, :3],  # R_e
-        packed[24:27],  # v_e_world
-    )
+    com_world = pin.centerOfMass(model, data, pin.KinematicLevel.POSITION, False)
+    return jacobian, T_e, gravity, com_world
 
 
 def _block_diagonal_entries(A: Rows, B: Rows) -> tuple[float, ...]:
@@ -183,3 +221,44 @@ def eta_m(J_ef: Array, J_eq: Array, tau_m: Array) -> Array:
     """^e eta_m (12) of Section II (label eq:e_eta_m): the joint torques as a wrench in xi_e coordinates."""
     J_eq_inv_T = np.linalg.inv(J_eq).T
     return np.concatenate((-J_ef.T @ (J_eq_inv_T @ tau_m), J_eq_inv_T @ tau_m))
+
+
+@kernel
+def smallest_singular_value(A: Array) -> float:
+    """sigma_min of a square matrix (here J_eq: how close the arm is to a singularity), by one-sided Jacobi.
+
+    Hestenes' method: plane rotations orthogonalise the columns of a copy of A until every
+    pair is orthogonal to machine precision; the singular values are then the column norms.
+    It is accurate for small singular values too (relative precision), with no LAPACK.
+    """
+    U = A.copy()
+    n = U.shape[1]
+    for _ in range(60):  # sweeps; a 6x6 converges in well under ten
+        rotated = False
+        for i in range(n - 1):
+            for j in range(i + 1, n):
+                alpha = beta = gamma = 0.0
+                for k in range(U.shape[0]):
+                    alpha += U[k, i] * U[k, i]
+                    beta += U[k, j] * U[k, j]
+                    gamma += U[k, i] * U[k, j]
+                if gamma == 0.0 or abs(gamma) <= 1e-15 * math.sqrt(alpha * beta):
+                    continue
+                rotated = True
+                zeta = (beta - alpha) / (2.0 * gamma)
+                t = math.copysign(1.0, zeta) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
+                c = 1.0 / math.sqrt(1.0 + t * t)
+                s = c * t
+                for k in range(U.shape[0]):
+                    u_ki, u_kj = U[k, i], U[k, j]
+                    U[k, i] = c * u_ki - s * u_kj
+                    U[k, j] = s * u_ki + c * u_kj
+        if not rotated:
+            break
+    smallest = math.inf
+    for j in range(n):
+        norm = 0.0
+        for k in range(U.shape[0]):
+            norm += U[k, j] * U[k, j]
+        smallest = min(smallest, math.sqrt(norm))
+    return smallest

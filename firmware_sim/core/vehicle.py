@@ -62,13 +62,14 @@ from firmware_sim.core.actuators import ActuatorParams, Actuators
 from firmware_sim.core.arm_poses import NOMINAL_ARM_Q, STOWED_ARM_Q, X_E_INITIAL, X_E_STOWED
 from firmware_sim.core.control.compliance import ComplianceController, ComplianceGains
 from firmware_sim.core.control.passivity import PassivityPort, PortOutput
-from firmware_sim.core.control.ports import PortEnergies
+from firmware_sim.core.control.ports import PortEnergies, port_powers
 from firmware_sim.core.control.uav import UavCommand, UavController, UavGains, UavSetpoint, UavState, z_spring_energy
+from firmware_sim.core.control.uav import command_of as uav_command_of
 from firmware_sim.core.dynamics import DragCoefficients, Dynamics
-from firmware_sim.core.environment import Environment, make_environment
+from firmware_sim.core.environment import KIND_CODES, Environment, make_environment
 from firmware_sim.core.estimation.status import EstimatorStatus
 from firmware_sim.core.ground import GearContact, GearParams, Ground, rest_pose
-from firmware_sim.core.kinematics import Sensed, sense
+from firmware_sim.core.kinematics import SENSED_SIZE, Sensed, pinocchio_terms, sense
 from firmware_sim.core.knowledge import ControllerModel, controller_model
 from firmware_sim.core.model import (
     ARM_LINK_RADIUS,
@@ -84,10 +85,23 @@ from firmware_sim.core.model import (
 )
 from firmware_sim.core.sensing import SensedChain
 from firmware_sim.core.sensors.readings import FailureMode, SensorKind, SensorReadings, Vec3
+from firmware_sim.core.step_kernel import (
+    ARM_COMMAND,
+    CONTACT,
+    EE_WRENCH,
+    OUT_SIZE,
+    PC,
+    PORTS,
+    TAU,
+    TAU_B,
+    UAV_COMMAND,
+    advance,
+    ideal_step,
+)
 from firmware_sim.core.truth import TruthState, sensor_truth, specific_force, true_state
 from uavm_sitl.contracts.errors import ScenarioError, SimulationError
 from uavm_sitl.contracts.geodesy import HOME_ALT_AMSL_M
-from uavm_sitl.contracts.rotations import mat3_T_vec
+from uavm_sitl.contracts.rotations import mat3_T_vec, quaternion_rows
 
 Array = NDArray[np.float64]
 
@@ -226,7 +240,7 @@ class Vehicle:
         pc_dt = params["PO_DT"] or self.dt
         self.port_z = PassivityPort(params["PO_EZ0"], pc_dt, bool(params["PC_Z_EN"]), params["PC_Z_DMAX"])
         self.port_w = PassivityPort(params["PO_EW0"], pc_dt, bool(params["PC_W_EN"]), params["PC_W_DMAX"])
-        self.ports = PortEnergies()
+        self._energies = np.zeros(4)  # J: the port energies (PortEnergies order), advanced by every step
 
         self.sensing = bool(params["SIM_SENSED"])
         self._truth_data = self._model.createData()
@@ -238,6 +252,15 @@ class Vehicle:
             truth = sensor_truth(0.0, start_truth, self._specific_force)
             quaternion = tuple(self.q[3:7].tolist())
             self.chain = SensedChain(params, self.dt, home_alt_amsl_m, truth, quaternion, estimate=self.sensing)  # type: ignore[arg-type]
+
+        # buffers of the compiled ideal step (step_kernel.ideal_step)
+        self._flags = np.zeros(4)  # armed, gear contact, PO_OBS_GRAV, the controllers' own model
+        self._flags[3] = 0.0 if self.knowledge is None else 1.0
+        self._scalars = np.array((self.dt, self._mass))
+        self._targets = np.zeros(10)  # r_f^des, yaw, x_e^des
+        self._model_terms_buffer = np.zeros(15)  # the controllers' own g(q), ^f r_CoM/f
+        self._environment_of: Environment | None = None
+        self._environment_packed: tuple[int, Array] = (0, np.zeros(6))
 
         sensed = self.sense()
         self.environment: Environment = make_environment(environment, params, sensed.r_e)
@@ -289,10 +312,19 @@ class Vehicle:
     ) -> None:
         """Book the ports' work (eq. 8) with the applied efforts and the true flows (the controllers' view when ideal)."""
         if truth is None:
-            self.ports.update(f_th, s.v_f.item(2), tau_uav, s.w_f, tau_m, tau_m_spring_damper, s.qdot_m, self.dt)
+            v_fz, w_f, qdot_m = s.v_f.item(2), s.w_f, s.qdot_m
         else:  # what really moves: the free-flyer's velocity is the body twist of {f}, then the joint rates
             v = self.v
-            self.ports.update(f_th, v.item(2), tau_uav, v[3:6], tau_m, tau_m_spring_damper, v[6:], self.dt)
+            v_fz, w_f, qdot_m = v.item(2), v[3:6], v[6:]
+        powers = port_powers(f_th, v_fz, tau_uav, w_f, tau_m, tau_m_spring_damper, qdot_m)
+        energies, dt = self._energies, self.dt
+        for i, power in enumerate(powers):
+            energies[i] += power * dt
+
+    @property
+    def ports(self) -> PortEnergies:
+        """The port energies of eq. (8) so far (J), a snapshot."""
+        return PortEnergies(*self._energies.tolist())
 
     def _uav_state(self, s: Sensed, gravity: Array, com_f: Array) -> UavState:
         # positional, in field order: r_f, R_f, phi_f, v_f, w_f, mass, com_f, g_tz, g_r
@@ -307,7 +339,7 @@ class Vehicle:
             return s.gravity, s.com_f
         return self.knowledge.terms(q, s.r_f, s.R_f)
 
-    def _credit_setpoint_change(self, s: Sensed, position: Array) -> None:
+    def _credit_setpoint_change(self, r_f: Array, position: Array) -> None:
         # fast path of np.array_equal(position, self._uav_setpoint) (the nesting of tolist() encodes the shape)
         if isinstance(position, np.ndarray) and position.tolist() == self._uav_setpoint_values:
             return
@@ -315,8 +347,8 @@ class Vehicle:
             return
         if self.credit_setpoints:
             gains = self.uav_controller.gains
-            before = z_spring_energy(gains, s.r_f - self._uav_setpoint)
-            after = z_spring_energy(gains, s.r_f - position)
+            before = z_spring_energy(gains, r_f - self._uav_setpoint)
+            after = z_spring_energy(gains, r_f - position)
             self.port_z.credit(after - before)
         self._uav_setpoint = np.array(position, dtype=float)
         self._uav_setpoint_values = self._uav_setpoint.tolist()
@@ -363,8 +395,93 @@ class Vehicle:
         packed = np.array((0.0, 0.0, f, a0, a1, a2, *joints, c0, c1, c2))  # one allocation: tau_b, then tau_uav
         return command[0], packed[12:15], z, w, packed[:12]
 
+    def _environment_arrays(self) -> tuple[int, Array]:
+        """(kind code, packed parameters) of the environment for the compiled step, repacked when replaced."""
+        environment = self.environment
+        if self._environment_of is not environment:
+            self._environment_packed = (KIND_CODES[environment.kind], environment.array())
+            self._environment_of = environment
+        return self._environment_packed
+
+    def _step_ideal(self, setpoint: VehicleSetpoint) -> StepRecord:
+        """:meth:`step` with the paper's ideal sensing and actuation, as one compiled call (:mod:`step_kernel`)."""
+        q, v, dt, chain, model = self.q, self.v, self.dt, self.chain, self._model
+        readings = None
+        if chain is not None:  # exact sensor samples for telemetry; the controllers read the truth
+            truth = true_state(model, self._truth_data, self._ee_frame_id, q, v)
+            readings = chain.update(self.step_count, sensor_truth(self.time, truth, self._specific_force))
+        jacobian, T_e, gravity, com_world = pinocchio_terms(model, self._ee_frame_id, self.data, q)
+        ground, knowledge, flags = self.ground, self.knowledge, self._flags
+        R_f = np.array(quaternion_rows(q[3:7].tolist())) if ground is not None or knowledge is not None else None
+        gear = _NO_GROUND if ground is None else ground.contact(q[:3], R_f, v[:3], v[3:6])
+        position = setpoint.uav.position
+        self._credit_setpoint_change(q[:3], position)
+        if knowledge is not None:
+            g_q, com_f = knowledge.terms(q, q[:3], R_f)
+            self._model_terms_buffer[:12], self._model_terms_buffer[12:] = g_q, com_f
+        flags[0] = 1.0 if setpoint.armed else 0.0
+        flags[1] = 1.0 if gear.points_in_contact else 0.0
+        flags[2] = 1.0 if self.observe_gravity else 0.0
+        targets = self._targets
+        targets[0:3], targets[3], targets[4:10] = position, setpoint.uav.yaw, setpoint.x_e
+        kind, environment = self._environment_arrays()
+        sensed, out = np.empty(SENSED_SIZE), np.empty(OUT_SIZE)
+        ideal_step(
+            q, v, T_e, jacobian, gravity, com_world, self._model_terms_buffer, targets, flags, self._scalars,
+            self.uav_controller.gains_array(), self.uav_controller.memory, self.compliance.gains_array(),
+            self.port_z.state, self.port_w.state, kind, environment, self._energies,
+            self.dynamics.passive_damping(), sensed, out,
+        )  # fmt: skip
+        s = Sensed(sensed, jacobian, gravity)
+        a = self.dynamics.acceleration_under(q, v, out[TAU : TAU + 12], out[EE_WRENCH : EE_WRENCH + 6],
+                                             None if ground is None else gear.wrench)  # fmt: skip
+        v_next, dq = np.empty(self.uavm.nv), np.empty(self.uavm.nv)
+        if not advance(v, a, dt, v_next, dq):
+            raise SimulationError(f"non-finite state at t = {self.time:.3f} s; the run diverged")
+        q_next = self.dynamics.integrate(q, dq)
+        if chain is not None:  # what the accelerometer reads over this step (zero-order hold)
+            self._specific_force = specific_force(self.dynamics.data.ddq, v, s.R_f.tolist(), self._gravity)
+        pc = out[PC : PC + 6].tolist()
+        tau_uav = out[TAU_B + 3 : TAU_B + 6]
+        arm_tau_m = out[ARM_COMMAND : ARM_COMMAND + 6]
+        record = StepRecord(
+            self.time,  # t
+            s,  # sensed
+            uav_command_of(out[UAV_COMMAND : UAV_COMMAND + 13]),  # uav
+            pc_f_th := out.item(TAU_B + 2),  # f_th
+            tau_uav,
+            arm_tau_m,  # tau_m
+            out.item(ARM_COMMAND + 18),  # spring_energy
+            pc[0],  # D_z_pc
+            pc[1],  # D_w_pc
+            pc[2],  # E_obs_z
+            pc[3],  # E_obs_w
+            pc[4] > 0.0,  # pc_z_active
+            pc[5] > 0.0,  # pc_w_active
+            out[CONTACT : CONTACT + 3],  # contact_force
+            PortEnergies(*out[PORTS : PORTS + 4].tolist()),  # ports
+            out[ARM_COMMAND + 12 : ARM_COMMAND + 18],  # eta_m
+            gear.wrench,  # ground_wrench
+            gear.points_in_contact > 0,  # gear_contact
+            gear.normal_force,  # gear_force
+            math.inf if ground is None else self._clearance(s, None),  # arm_clearance
+            setpoint.armed,
+            None,  # truth
+            readings,
+            None,  # estimator
+            pc_f_th,  # f_th_applied
+            tau_uav,  # tau_uav_applied
+            arm_tau_m,  # tau_m_applied
+        )
+        self.q, self.v = q_next, v_next
+        self.step_count += 1
+        self.time = self.step_count * dt
+        return record
+
     def step(self, setpoint: VehicleSetpoint) -> StepRecord:
         """Advance the vehicle by one control period dT under ``setpoint``."""
+        if self.actuators is None and not self.sensing:
+            return self._step_ideal(setpoint)
         dt = self.dt
         chain = self.chain
         truth = None if chain is None else true_state(self._model, self._truth_data, self._ee_frame_id, self.q, self.v)
@@ -387,7 +504,7 @@ class Vehicle:
         else:
             v_true = self.v  # the body twist of {f} is the free-flyer's velocity
             gear = ground.contact(self.q[:3], np.array(truth.R_f), v_true[:3], v_true[3:6])
-        self._credit_setpoint_change(s, setpoint.uav.position)
+        self._credit_setpoint_change(s.r_f, setpoint.uav.position)
         controller = self.uav_controller
         g_q, com_f = self._model_terms(s, self.q if truth is None else q_hat)
         state = self._uav_state(s, g_q, com_f)
@@ -461,7 +578,7 @@ class Vehicle:
             z.active,  # pc_z_active
             w.active,  # pc_w_active
             contact,  # contact_force
-            self.ports.snapshot(),  # ports
+            PortEnergies(*self._energies.tolist()),  # ports
             arm.eta_m,
             gear.wrench,  # ground_wrench
             gear.points_in_contact > 0,  # gear_contact

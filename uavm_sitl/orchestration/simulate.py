@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from firmware_sim.core.control.uav import UavSetpoint
+from firmware_sim.core.kinematics import smallest_singular_value
 from firmware_sim.core.model import UavmModel, load_model
 from firmware_sim.core.vehicle import StepRecord, Vehicle, VehicleSetpoint
 from uavm_sitl.contracts.errors import ScenarioError, SimulationError
@@ -94,7 +95,7 @@ class RunResult:
 def _row(record: StepRecord, setpoint: VehicleSetpoint, vehicle: Vehicle) -> list[float]:
     s = record.sensed
     p = record.ports
-    sigma = float(np.linalg.svd(s.J_eq, compute_uv=False)[-1])
+    sigma = smallest_singular_value(s.J_eq)
     truth = s if record.truth is None else record.truth
     row = [
         record.t,

@@ -18,6 +18,8 @@ from operator import sub
 import numpy as np
 from numpy.typing import NDArray
 
+from firmware_sim.core.jit import kernel
+
 Array = NDArray[np.float64]
 
 
@@ -44,22 +46,78 @@ class ComplianceCommand:  # read-only by convention (not frozen: built every ste
     eta_m: Array  # (N x3, N*m x3), the spring-damper wrench T^T (K_p e - K_d xdot_e) on {e}, in {f}
 
 
+COMMAND_SIZE = 19  # tau_m (6), tau_spring_damper (6), eta_m (6), spring_energy
+
+
 class ComplianceController:
-    """Stateless PD in x_e coordinates mapped to joint torques."""
+    """Stateless PD in x_e coordinates mapped to joint torques (the law is :func:`compliance_law`)."""
 
     def __init__(self, gains: ComplianceGains) -> None:
         self.gains = gains
+        self._gains_array = gains_array(gains)
+        self._gains_of = gains
+
+    def gains_array(self) -> Array:
+        """(K_p, K_d, gravity compensation 0/1) as :func:`compliance_law` reads them; repacked when replaced."""
+        if self._gains_of is not self.gains:
+            self._gains_array = gains_array(self.gains)
+            self._gains_of = self.gains
+        return self._gains_array
 
     def update(self, x_e: Array, xdot_e: Array, x_des: Array, J_eq: Array, T: Array, g_m: Array) -> ComplianceCommand:
-        gains = self.gains
-        error = np.array(pose_error_values(_floats(x_des), x_e.tolist()))
-        K_p_error = gains.K_p * error
-        wrench = K_p_error - gains.K_d * xdot_e
-        eta_m = wrench.dot(T)  # T^T wrench: dual to the twist xi_e in {f}
-        tau_spring_damper = eta_m.dot(J_eq)  # J_eq^T eta_m
-        tau_m = tau_spring_damper + g_m if gains.gravity_compensation else tau_spring_damper
-        spring_energy = 0.5 * float(error.dot(K_p_error))  # 1/2 e^T K_p e
-        return ComplianceCommand(tau_m, tau_spring_damper, spring_energy, eta_m)
+        out = np.empty(COMMAND_SIZE)
+        f = _array
+        compliance_law(f(x_e), f(xdot_e), f(x_des), f(J_eq), f(T), f(g_m), self.gains_array(), out)
+        return command_of(out)
+
+
+def gains_array(gains: ComplianceGains) -> Array:
+    """:class:`ComplianceGains` packed (13): K_p (6), K_d (6), gravity compensation (0 or 1)."""
+    return np.array((*gains.K_p, *gains.K_d, float(gains.gravity_compensation)), dtype=float)
+
+
+def command_of(out: Array) -> ComplianceCommand:
+    """The :class:`ComplianceCommand` viewing a packed command (:data:`COMMAND_SIZE`)."""
+    return ComplianceCommand(out[0:6], out[6:12], float(out[18]), out[12:18])
+
+
+@kernel
+def compliance_law(
+    x_e: Array, xdot_e: Array, x_des: Array, J_eq: Array, T: Array, g_m: Array, gains: Array, out: Array
+) -> None:
+    """Eq. (26): tau_m = J_eq^T T^T (K_p (x_e^des - x_e) - K_d xdot_e) + g_m, into ``out`` (:data:`COMMAND_SIZE`).
+
+    x_e, x_e^des: (m x3 in {f}, RPY rad x3); xdot_e (Lemma 2); ``gains``: :func:`gains_array`.
+    The RPY differences are wrapped to (-pi, pi] (rotations.wrap_angle).
+    """
+    error = np.empty(6)
+    for i in range(3):
+        error[i] = x_des[i] - x_e[i]
+        d = x_des[3 + i] - x_e[3 + i]
+        error[3 + i] = atan2(sin(d), cos(d))
+    energy = 0.0
+    wrench = np.empty(6)
+    for i in range(6):
+        K_p_error = gains[i] * error[i]
+        wrench[i] = K_p_error - gains[6 + i] * xdot_e[i]
+        energy += error[i] * K_p_error
+    compensated = gains[12] != 0.0
+    for j in range(6):
+        eta = 0.0
+        for i in range(6):  # T^T wrench: dual to the twist xi_e in {f}
+            eta += wrench[i] * T[i, j]
+        out[12 + j] = eta
+    for j in range(6):
+        tau = 0.0
+        for i in range(6):  # J_eq^T eta_m
+            tau += out[12 + i] * J_eq[i, j]
+        out[6 + j] = tau
+        out[j] = tau + g_m[j] if compensated else tau
+    out[18] = 0.5 * energy  # 1/2 e^T K_p e
+
+
+def _array(x: Array) -> Array:
+    return x if isinstance(x, np.ndarray) and x.dtype == np.float64 else np.asarray(x, dtype=float)
 
 
 def pose_error_values(x_des: list[float], x_e: list[float]) -> list[float]:

@@ -34,6 +34,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from firmware_sim.core.jit import kernel
+
 Array = NDArray[np.float64]
 
 _FLOW_EPS = 1e-12
@@ -48,16 +50,36 @@ class PortOutput:
     active: bool  # the PC applied damping in this step
 
 
+# Layout of a port's packed state (PassivityPort.state), which the compiled step reads and advances.
+INITIAL_ENERGY, DT, ENABLED, DAMPING_MAX, OBSERVED_ENERGY, BUDGET_CREDIT = range(6)
+
+
+def _field(index: int, doc: str, kind: type = float) -> property:
+    def get(self: PassivityPort) -> float:
+        return kind(self.state[index])
+
+    def set_(self: PassivityPort, value: float) -> None:
+        self.state[index] = float(value)
+
+    return property(get, set_, doc=doc)
+
+
 class PassivityPort:
-    """Observer state and controller law of one port."""
+    """Observer state and controller law of one port (the law is :func:`observe_port`).
+
+    Every field lives in ``state`` (six floats) so that the compiled step and this
+    object share it; the attributes read and write it.
+    """
+
+    initial_energy = _field(INITIAL_ENERGY, "E(0) (J)")
+    dt = _field(DT, "dT of the observer (s)")
+    enabled = _field(ENABLED, "the PC may act", bool)
+    damping_max = _field(DAMPING_MAX, "bound of D^pc (N s/m or N m s/rad)")
+    observed_energy = _field(OBSERVED_ENERGY, "E_obs (J)")
+    budget_credit = _field(BUDGET_CREDIT, "sum of the set-point credits (J)")
 
     def __init__(self, initial_energy: float, dt: float, enabled: bool, damping_max: float) -> None:
-        self.initial_energy = float(initial_energy)
-        self.dt = float(dt)
-        self.enabled = bool(enabled)
-        self.damping_max = float(damping_max)
-        self.observed_energy = 0.0
-        self.budget_credit = 0.0
+        self.state = np.array((initial_energy, dt, float(bool(enabled)), damping_max, 0.0, 0.0), dtype=float)
 
     @property
     def threshold(self) -> float:
@@ -66,7 +88,7 @@ class PassivityPort:
 
     def credit(self, energy: float) -> None:
         """Add ``energy`` (J, may be negative) stored into the port by a set-point change."""
-        self.budget_credit += float(energy)
+        self.state[BUDGET_CREDIT] += float(energy)
 
     def update(self, effort: float | Array, flow: float | Array) -> PortOutput:
         """Observe one step of power ``-effort . flow`` and return the PC damping to apply to ``flow``."""
@@ -76,11 +98,22 @@ class PassivityPort:
 
     def observe(self, power: float, flow_sq: float) -> PortOutput:
         """:meth:`update` for a caller that has computed ``effort . flow`` (W) and ``flow . flow`` itself."""
-        energy = self.observed_energy - power * self.dt
-        damping = 0.0
-        threshold = max(self.initial_energy + self.budget_credit, 0.0)  # self.threshold, inlined
-        if self.enabled and energy < -threshold and flow_sq > _FLOW_EPS:
-            damping = min(-(energy + threshold) / (self.dt * flow_sq), self.damping_max)
-            energy += damping * flow_sq * self.dt
-        self.observed_energy = energy
-        return PortOutput(damping, energy, damping > 0.0)  # (damping, observed_energy, active)
+        damping = observe_port(self.state, power, flow_sq)
+        return PortOutput(damping, float(self.state[OBSERVED_ENERGY]), damping > 0.0)
+
+
+@kernel
+def observe_port(state: Array, power: float, flow_sq: float) -> float:
+    """Eqs. (22)-(25) for one step of ``power`` = effort . flow (W): advance E_obs in ``state``, return D^pc.
+
+    ``flow_sq`` = flow . flow; the PC's own dissipation D^pc |flow|^2 dT is booked back into E_obs.
+    """
+    dt = state[DT]
+    energy = state[OBSERVED_ENERGY] - power * dt
+    damping = 0.0
+    threshold = max(state[INITIAL_ENERGY] + state[BUDGET_CREDIT], 0.0)
+    if state[ENABLED] != 0.0 and energy < -threshold and flow_sq > _FLOW_EPS:
+        damping = min(-(energy + threshold) / (dt * flow_sq), state[DAMPING_MAX])
+        energy += damping * flow_sq * dt
+    state[OBSERVED_ENERGY] = energy
+    return damping

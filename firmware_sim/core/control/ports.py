@@ -23,6 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from firmware_sim.core.jit import kernel
+
 Array = NDArray[np.float64]
 
 
@@ -46,13 +48,28 @@ class PortEnergies:
         qdot_m: Array,
         dt: float,
     ) -> None:
-        self.port_energy_th += f_th * v_fz * dt
-        self.port_energy_uav += float(tau_uav.dot(w_f)) * dt
-        self.port_energy_m += float(tau_m.dot(qdot_m)) * dt
-        self.port_energy_m_spring_damper += float(tau_m_spring_damper.dot(qdot_m)) * dt
+        th, uav, m, m_spring_damper = port_powers(f_th, v_fz, tau_uav, w_f, tau_m, tau_m_spring_damper, qdot_m)
+        self.port_energy_th += th * dt
+        self.port_energy_uav += uav * dt
+        self.port_energy_m += m * dt
+        self.port_energy_m_spring_damper += m_spring_damper * dt
 
     def snapshot(self) -> PortEnergies:
         """A copy of the current energies."""
         return PortEnergies(
             self.port_energy_th, self.port_energy_uav, self.port_energy_m, self.port_energy_m_spring_damper
         )
+
+
+@kernel
+def port_powers(
+    f_th: float, v_fz: float, tau_uav: Array, w_f: Array, tau_m: Array, tau_m_spring_damper: Array, qdot_m: Array
+) -> tuple[float, float, float, float]:
+    """The powers (W) eta^T xi_e = tau_b^T xi_q of the three ports (eq. 8): th, uav, m and m's spring-damper part."""
+    uav = tau_uav[0] * w_f[0] + tau_uav[1] * w_f[1] + tau_uav[2] * w_f[2]
+    m = 0.0
+    m_spring_damper = 0.0
+    for i in range(6):
+        m += tau_m[i] * qdot_m[i]
+        m_spring_damper += tau_m_spring_damper[i] * qdot_m[i]
+    return f_th * v_fz, uav, m, m_spring_damper

@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from firmware_sim.core.jit import kernel
 from uavm_sitl.contracts.rotations import Vec3, wrap_angle
 
 Array = NDArray[np.float64]
@@ -120,134 +121,172 @@ def z_spring_energy(gains: UavGains, position_error: Array) -> float:
     return gains.D_z * potential
 
 
+# Layout of the packed gains :func:`uav_law` reads (UavController.gains_array).
+GAINS_SIZE = 22  # D_z, D_w (3), D (3), D_phi (3), D_rp (3), velocity_max (3), D_ri (3), integral_max, integral_radius, s
+COMMAND_SIZE = 13  # f_th, tau_uav (3), v_tilde (3), w_tilde (3), w_ref (3)
+
+
+def gains_array(g: UavGains) -> Array:
+    """:class:`UavGains` packed for :func:`uav_law` (layout :data:`GAINS_SIZE`)."""
+    return np.array(
+        (g.D_z, *g.D_w, *g.D, *g.D_phi, *g.D_rp, *g.velocity_max, *g.D_ri)
+        + (g.integral_max, g.integral_radius, g.dq_sign),
+        dtype=float,
+    )
+
+
+@kernel
 def _bound(x: float, limit: float) -> float:
     return -limit if x < -limit else (limit if x > limit else x)
 
 
-@dataclass(frozen=True)
-class _FloatGains:
-    """:class:`UavGains` as Python floats (3-vectors as tuples), for :meth:`UavController.update`."""
+@kernel
+def uav_law(
+    r_f: Array,
+    R_f: Array,
+    phi_f: Array,
+    v_f: Array,
+    w_f: Array,
+    mass: float,
+    com_f: Array,
+    g_tz: float,
+    g_r: Array,
+    position: Array,
+    yaw: float,
+    gains: Array,
+    memory: Array,
+    dt: float,
+    command: Array,
+) -> None:
+    """Eqs. (15)-(19) for one step: fill ``command`` and advance ``memory`` by ``dt``.
 
-    D_z: float
-    minus_D_w: Vec3  # -D_w
-    D_w: Vec3
-    minus_D: Vec3  # -D
-    D_phi: Vec3
-    D_rp: Vec3
-    velocity_max: Vec3
-    D_ri: Vec3
-    integral_max: float
-    integral_radius: float
-    dq_sign: float
+    ``gains``: :func:`gains_array`; ``memory``: (w_f^ref (rad/s), int(r_f - r_f^des) (m s)),
+    advanced in place; ``command`` (:data:`COMMAND_SIZE`): f_th (N), tau_uav (N m),
+    v~_f (m/s), w~_f (rad/s) and the w_f^ref this step used. Frames as :class:`UavState`.
+    """
+    e0, e1, e2 = r_f[0] - position[0], r_f[1] - position[1], r_f[2] - position[2]  # r_f - r_f^des
+    i0, i1, i2 = memory[3], memory[4], memory[5]
 
-    @classmethod
-    def of(cls, g: UavGains) -> _FloatGains:
-        def vec(x: Array) -> Vec3:
-            return tuple(float(c) for c in x)
+    # eq. (19): v~_f = v_f + ^fR_g D_r,p e + ^fR_g D_r,i int e, with ^fR_g x = R_f^T x
+    a0 = _bound(gains[10] * e0, gains[13])
+    a1 = _bound(gains[11] * e1, gains[14])
+    a2 = _bound(gains[12] * e2, gains[15])
+    b0, b1, b2 = gains[16] * i0, gains[17] * i1, gains[18] * i2
+    vt0 = v_f[0] + (R_f[0, 0] * a0 + R_f[1, 0] * a1 + R_f[2, 0] * a2) + (R_f[0, 0] * b0 + R_f[1, 0] * b1 + R_f[2, 0] * b2)
+    vt1 = v_f[1] + (R_f[0, 1] * a0 + R_f[1, 1] * a1 + R_f[2, 1] * a2) + (R_f[0, 1] * b0 + R_f[1, 1] * b1 + R_f[2, 1] * b2)
+    vt2 = v_f[2] + (R_f[0, 2] * a0 + R_f[1, 2] * a1 + R_f[2, 2] * a2) + (R_f[0, 2] * b0 + R_f[1, 2] * b1 + R_f[2, 2] * b2)
 
-        return cls(
-            D_z=float(g.D_z),
-            minus_D_w=vec(-g.D_w),
-            D_w=vec(g.D_w),
-            minus_D=vec(-g.D),
-            D_phi=vec(g.D_phi),
-            D_rp=vec(g.D_rp),
-            velocity_max=vec(g.velocity_max),
-            D_ri=vec(g.D_ri),
-            integral_max=float(g.integral_max),
-            integral_radius=float(g.integral_radius),
-            dq_sign=float(g.dq_sign),
-        )
+    # eq. (18): w~_f = w_f + fQ_g D_phi phi~_f
+    alpha, beta, gamma = phi_f[0], phi_f[1], phi_f[2]
+    D_phi = (gains[7], gains[8], gains[9])
+    D_phi_error = (D_phi[0] * alpha, D_phi[1] * beta, D_phi[2] * _wrap_angle(gamma - yaw))
+    w0, w1, w2 = w_f[0], w_f[1], w_f[2]
+    Q_D_phi_error, d_Q_D_phi_error = _attitude_terms(alpha, beta, (w0, w1, w2), D_phi_error, D_phi)
+    wt0, wt1, wt2 = w0 + Q_D_phi_error[0], w1 + Q_D_phi_error[1], w2 + Q_D_phi_error[2]
+
+    # eqs. (15), (16)
+    command[0] = -gains[0] * vt2 + g_tz
+    wr0, wr1, wr2 = memory[0], memory[1], memory[2]
+    command[1] = -gains[1] * (w0 - wr0) + g_r[0]
+    command[2] = -gains[2] * (w1 - wr1) + g_r[1]
+    command[3] = -gains[3] * (w2 - wr2) + g_r[2]
+
+    # eq. (17): -D (D_w w~_f - M_tr^T v~_f) + s d/dt(fQ_g D_phi phi~_f), M_tr^T v~ = m (com x v~)
+    c0, c1, c2 = com_f[0], com_f[1], com_f[2]
+    m0, m1, m2 = mass * (c1 * vt2 - c2 * vt1), mass * (c2 * vt0 - c0 * vt2), mass * (c0 * vt1 - c1 * vt0)
+    s = gains[21]
+    q0, q1, q2 = d_Q_D_phi_error
+    wd0 = -gains[4] * (gains[1] * wt0 - m0) + s * q0
+    wd1 = -gains[5] * (gains[2] * wt1 - m1) + s * q1
+    wd2 = -gains[6] * (gains[3] * wt2 - m2) + s * q2
+
+    if e0 * e0 + e1 * e1 + e2 * e2 <= gains[20] * gains[20]:
+        bound = gains[19]
+        i0, i1, i2 = i0 + dt * e0, i1 + dt * e1, i2 + dt * e2
+        # np.clip(integral, -bound, bound), NaN passing through
+        memory[3] = _bound(i0, bound)
+        memory[4] = _bound(i1, bound)
+        memory[5] = _bound(i2, bound)
+    command[4], command[5], command[6] = vt0, vt1, vt2
+    command[7], command[8], command[9] = wt0, wt1, wt2
+    command[10], command[11], command[12] = wr0, wr1, wr2
+    memory[0], memory[1], memory[2] = wr0 + dt * wd0, wr1 + dt * wd1, wr2 + dt * wd2
+
+
+@kernel
+def uav_reset(w_f: Array, memory: Array) -> None:
+    """Bumpless start (eq. 17): w_f^ref = w_f and an empty integral, in ``memory`` (see :func:`uav_law`)."""
+    for i in range(3):
+        memory[i] = w_f[i]
+        memory[3 + i] = 0.0
 
 
 class UavController:
-    """Stateful controller: w_f^ref and the position-error integral.
+    """Stateful controller: w_f^ref and the position-error integral (``memory``, read by the compiled step).
 
-    :meth:`update` computes on Python floats (see :mod:`uavm_sitl.contracts.rotations`):
-    numpy's per-call overhead on 3-vectors is larger than the arithmetic.
+    The law is :func:`uav_law`; ``gains`` may be replaced in flight (its packed copy follows).
     """
 
     def __init__(self, gains: UavGains) -> None:
         self.gains = gains
-        self.w_ref = np.zeros(3)
-        self.position_integral = np.zeros(3)
-        self._float_gains = _FloatGains.of(gains)
-        self._float_gains_of = gains
+        self.memory = np.zeros(6)  # w_f^ref (rad/s), int(r_f - r_f^des) (m s)
+        self._gains_array = gains_array(gains)
+        self._gains_of = gains
+
+    @property
+    def w_ref(self) -> Array:
+        """w_f^ref (rad/s, body), a copy."""
+        return self.memory[0:3].copy()
+
+    @w_ref.setter
+    def w_ref(self, value: Array) -> None:
+        self.memory[0:3] = value
+
+    @property
+    def position_integral(self) -> Array:
+        """int(r_f - r_f^des) dt (m s, {g}), a copy."""
+        return self.memory[3:6].copy()
+
+    @position_integral.setter
+    def position_integral(self, value: Array) -> None:
+        self.memory[3:6] = value
 
     def reset(self, state: UavState) -> None:
         """Start bumpless: w_f^ref = w_f, empty integral."""
-        self.w_ref = state.w_f.copy()
-        self.position_integral = np.zeros(3)
+        uav_reset(np.asarray(state.w_f, dtype=float), self.memory)
 
-    def _gains(self) -> _FloatGains:
-        if self._float_gains_of is not self.gains:  # the gains were replaced
-            self._float_gains = _FloatGains.of(self.gains)
-            self._float_gains_of = self.gains
-        return self._float_gains
+    def gains_array(self) -> Array:
+        """The gains as :func:`uav_law` reads them, repacked when ``gains`` was replaced."""
+        if self._gains_of is not self.gains:
+            self._gains_array = gains_array(self.gains)
+            self._gains_of = self.gains
+        return self._gains_array
 
     def update(self, state: UavState, setpoint: UavSetpoint, dt: float) -> UavCommand:
         """Compute f_th and tau_uav for this step, then advance w_f^ref and the integral by ``dt``."""
-        g = self._gains()
-        w_ref = self.w_ref
-        r0, r1, r2 = state.r_f.tolist()
-        position = setpoint.position
-        p0, p1, p2 = position.tolist() if isinstance(position, np.ndarray) else position
-        e0, e1, e2 = r0 - p0, r1 - p1, r2 - p2  # position error r_f - r_f^des
-        i0, i1, i2 = self.position_integral.tolist()
-
-        # eq. (19): v~_f = v_f + ^fR_g D_r,p e + ^fR_g D_r,i int e, with ^fR_g x = R_f^T x
-        (R00, R01, R02), (R10, R11, R12), (R20, R21, R22) = state.R_f.tolist()
-        (kp0, kp1, kp2), (ki0, ki1, ki2) = g.D_rp, g.D_ri
-        u0, u1, u2 = g.velocity_max
-        a0, a1, a2 = _bound(kp0 * e0, u0), _bound(kp1 * e1, u1), _bound(kp2 * e2, u2)
-        b0, b1, b2 = ki0 * i0, ki1 * i1, ki2 * i2
-        v0, v1, v2 = state.v_f.tolist()
-        v_tilde = (
-            v0 + (R00 * a0 + R10 * a1 + R20 * a2) + (R00 * b0 + R10 * b1 + R20 * b2),
-            v1 + (R01 * a0 + R11 * a1 + R21 * a2) + (R01 * b0 + R11 * b1 + R21 * b2),
-            v2 + (R02 * a0 + R12 * a1 + R22 * a2) + (R02 * b0 + R12 * b1 + R22 * b2),
-        )
-
-        # eq. (18): w~_f = w_f + fQ_g D_phi phi~_f
-        alpha, beta, gamma = state.phi_f.tolist()
-        dphi0, dphi1, dphi2 = g.D_phi
-        D_phi_error = (dphi0 * alpha, dphi1 * beta, dphi2 * wrap_angle(gamma - setpoint.yaw))
-        w_f = state.w_f.tolist()
-        Q_D_phi_error, d_Q_D_phi_error = _attitude_terms(alpha, beta, w_f, D_phi_error, g.D_phi)
-        (w0, w1, w2), (qk0, qk1, qk2) = w_f, Q_D_phi_error
-        w_tilde = (w0 + qk0, w1 + qk1, w2 + qk2)
-
-        # eqs. (15), (16)
-        f_th = -g.D_z * v_tilde[2] + state.g_tz
-        (nw0, nw1, nw2), (wr0, wr1, wr2) = g.minus_D_w, w_ref.tolist()
-        gr0, gr1, gr2 = state.g_r.tolist()
-        tau_uav = (nw0 * (w0 - wr0) + gr0, nw1 * (w1 - wr1) + gr1, nw2 * (w2 - wr2) + gr2)
-
-        # eq. (17): -D (D_w w~_f - M_tr^T v~_f) + s d/dt(fQ_g D_phi phi~_f), M_tr^T v~ = m (com x v~)
-        m = state.mass
-        (c0, c1, c2), (vt0, vt1, vt2) = state.com_f.tolist(), v_tilde
-        m0, m1, m2 = m * (c1 * vt2 - c2 * vt1), m * (c2 * vt0 - c0 * vt2), m * (c0 * vt1 - c1 * vt0)
-        (nd0, nd1, nd2), (dw0, dw1, dw2), (wt0, wt1, wt2) = g.minus_D, g.D_w, w_tilde
-        s = g.dq_sign
-        q0, q1, q2 = d_Q_D_phi_error
-        wd0 = nd0 * (dw0 * wt0 - m0) + s * q0
-        wd1 = nd1 * (dw1 * wt1 - m1) + s * q1
-        wd2 = nd2 * (dw2 * wt2 - m2) + s * q2
-
-        if e0 * e0 + e1 * e1 + e2 * e2 <= g.integral_radius * g.integral_radius:
-            bound = g.integral_max
-            i0, i1, i2 = i0 + dt * e0, i1 + dt * e1, i2 + dt * e2
-            # np.clip(integral, -bound, bound), NaN passing through
-            i0 = -bound if i0 < -bound else (bound if i0 > bound else i0)
-            i1 = -bound if i1 < -bound else (bound if i1 > bound else i1)
-            i2 = -bound if i2 < -bound else (bound if i2 > bound else i2)
-            self.position_integral = np.array((i0, i1, i2))
-        # one allocation for the command's three vectors and the next w_f^ref = w_f^ref + w_ref_dot dT
-        packed = np.fromiter((*tau_uav, *v_tilde, *w_tilde, wr0 + dt * wd0, wr1 + dt * wd1, wr2 + dt * wd2), float, 12)
-        self.w_ref = packed[9:12]
-        return UavCommand(f_th, packed[0:3], packed[3:6], packed[6:9], w_ref)  # f_th, tau_uav, v_tilde, w_tilde, w_ref
+        command = np.empty(COMMAND_SIZE)
+        f = _as_floats
+        uav_law(
+            f(state.r_f), f(state.R_f), f(state.phi_f), f(state.v_f), f(state.w_f), float(state.mass), f(state.com_f),
+            float(state.g_tz), f(state.g_r), f(setpoint.position), float(setpoint.yaw),
+            self.gains_array(), self.memory, float(dt), command,
+        )  # fmt: skip
+        return command_of(command)
 
 
+def command_of(command: Array) -> UavCommand:
+    """The :class:`UavCommand` viewing a packed command (:data:`COMMAND_SIZE`)."""
+    return UavCommand(float(command[0]), command[1:4], command[4:7], command[7:10], command[10:13])
+
+
+def _as_floats(x: Array) -> Array:
+    return x if isinstance(x, np.ndarray) and x.dtype == np.float64 else np.asarray(x, dtype=float)
+
+
+_wrap_angle = kernel(wrap_angle)
+
+
+@kernel
 def _attitude_terms(alpha: float, beta: float, w_f: Vec3, D_phi_error: Vec3, D_phi: Vec3) -> tuple[Vec3, Vec3]:
     """(Q D_phi phi~, d/dt(Q D_phi phi~)) for Q = fQ_g(phi_f), the terms of eqs. (17), (18).
 
