@@ -14,6 +14,7 @@ $(BIN)/uavm-sitl: pyproject.toml
 	$(BIN)/pip wheel --quiet --wheel-dir $(WHEELS) '.[test,view,campaign]' 'setuptools>=77'
 	rm -rf build $(WHEELS)/uavm_sitl-*.whl  # the project itself installs editable
 	$(BIN)/pip install --quiet --no-index --find-links $(WHEELS) -e '.[test,view,campaign]'
+	$(BIN)/uavm-sitl compile  # numba's cache, so that no test or vehicle process compiles the step
 	touch $@
 
 setup: $(BIN)/uavm-sitl

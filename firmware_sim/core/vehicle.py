@@ -253,7 +253,10 @@ class Vehicle:
             quaternion = tuple(self.q[3:7].tolist())
             self.chain = SensedChain(params, self.dt, home_alt_amsl_m, truth, quaternion, estimate=self.sensing)  # type: ignore[arg-type]
 
-        # buffers of the compiled ideal step (step_kernel.ideal_step)
+        # The ideal step runs as one compiled call (step_kernel.ideal_step); False runs the same laws
+        # one by one from Python, the way the sensed step does (the tests compare the two).
+        self.fused = True
+        # buffers of the compiled ideal step
         self._flags = np.zeros(4)  # armed, gear contact, PO_OBS_GRAV, the controllers' own model
         self._flags[3] = 0.0 if self.knowledge is None else 1.0
         self._scalars = np.array((self.dt, self._mass))
@@ -480,7 +483,7 @@ class Vehicle:
 
     def step(self, setpoint: VehicleSetpoint) -> StepRecord:
         """Advance the vehicle by one control period dT under ``setpoint``."""
-        if self.actuators is None and not self.sensing:
+        if self.fused and self.actuators is None and not self.sensing:
             return self._step_ideal(setpoint)
         dt = self.dt
         chain = self.chain

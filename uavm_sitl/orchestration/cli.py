@@ -55,6 +55,7 @@ def _build_parser() -> argparse.ArgumentParser:
     p_bench.add_argument("--vehicle", action="store_true", help="also time firmware-sim --speed max (MAVLink + Zenoh)")
     p_bench.add_argument("--vehicle-seconds", type=float, default=20.0, help="simulated seconds per vehicle run (default 20)")
     p_bench.add_argument("--vehicle-runs", type=int, default=3, help="vehicle runs; the median is reported (default 3)")
+    sub.add_parser("compile", help="compile the control step's kernels into numba's cache (make setup runs it once)")
     p_demo = sub.add_parser("demo", help="fly the wall task end to end: vehicle, mission, recording, report in runs/")
     p_demo.add_argument("--speed", default="max", help="the vehicle's simulation speed (default max)")
     p_demo.add_argument("--sensed", action="store_true",
@@ -252,6 +253,14 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_compile(args: argparse.Namespace) -> int:
+    from uavm_sitl.orchestration.compile import compile_kernels
+
+    seconds = compile_kernels()
+    print(f"uavm-sitl: the control step's kernels are compiled and cached ({seconds:.1f} s)")
+    return 0
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     from firmware_sim.io.mavlink.clock import parse_speed
     from uavm_sitl.orchestration.demo import run_demo
@@ -303,7 +312,7 @@ def _cmd_router(args: argparse.Namespace) -> int:
 
 
 _COMMANDS = {"model": _cmd_model, "params": _cmd_params, "scenario": _cmd_scenario, "bench": _cmd_bench,
-             "demo": _cmd_demo, "soak": _cmd_soak, "router": _cmd_router}  # fmt: skip
+             "demo": _cmd_demo, "soak": _cmd_soak, "router": _cmd_router, "compile": _cmd_compile}  # fmt: skip
 
 if __name__ == "__main__":
     sys.exit(main())
