@@ -155,6 +155,7 @@ class StepRecord:
     f_th_applied: float = math.nan  # N
     tau_uav_applied: Array | None = None  # N*m
     tau_m_applied: Array | None = None  # N*m
+    packed: Array | None = None  # the compiled ideal step's output vector (step_kernel offsets); None otherwise
 
 
 class Vehicle:
@@ -475,6 +476,7 @@ class Vehicle:
             pc_f_th,  # f_th_applied
             tau_uav,  # tau_uav_applied
             arm_tau_m,  # tau_m_applied
+            out,  # packed
         )
         self.q, self.v = q_next, v_next
         self.step_count += 1

@@ -117,3 +117,17 @@ def test_smallest_singular_value_matches_lapack() -> None:
         want = np.linalg.svd(A, compute_uv=False)[-1]
         assert smallest_singular_value(A) == pytest.approx(want, rel=1e-9, abs=1e-13)
     assert smallest_singular_value(np.diag([3.0, 2.0, 1.0, 0.5, 0.25, 0.0])) == 0.0
+
+
+def test_a_recorded_row_of_the_fused_step_is_the_records_row(uavm: UavmModel) -> None:
+    from uavm_sitl.orchestration import simulate
+
+    vehicle = Vehicle(uavm, ParamSet({"PO_EW0": 0.0}), environment="wall")
+    setpoint = VehicleSetpoint(UavSetpoint(np.array((0.0, 0.0, 0.1))), X_E_PUSH)
+    row = np.empty(len(simulate.COLUMNS))
+    for _ in range(400):
+        record = vehicle.step(setpoint)
+        assert record.packed is not None
+        simulate._fill_row(row, record, setpoint, vehicle)
+        assert row.tolist() == simulate._row(record, setpoint, vehicle)
+    assert row[simulate.INDEX["force_x_N"]] != 0.0

@@ -21,7 +21,7 @@ import numpy as np
 import pinocchio as pin
 
 from firmware_sim.core.control.uav import UavSetpoint
-from firmware_sim.core.model import load_model
+from firmware_sim.core.model import UavmModel, load_model
 from firmware_sim.core.vehicle import Vehicle, VehicleSetpoint
 from uavm_sitl.contracts.params import ParamSet
 
@@ -60,6 +60,16 @@ def _time_floor(vehicle: Vehicle, steps: int) -> float:
     return (time.perf_counter() - started) / steps
 
 
+def _time_recorded(uavm: UavmModel, steps: int) -> float:
+    """Seconds per step of ``uavm-sitl scenario wall`` as it records (one row per step), without its outputs."""
+    from uavm_sitl.orchestration.scenarios import get_scenario
+    from uavm_sitl.orchestration.simulate import run_scenario
+
+    scenario = get_scenario("wall")
+    run = run_scenario(scenario, ParamSet(), duration_s=steps * float(ParamSet()["SIM_DT"]), uavm=uavm)
+    return run.wall_time_s / steps
+
+
 def bench_core(steps: int = 3000, repeats: int = 5) -> dict[str, Any]:
     """Median µs per full step (ideal and sensed) and per floor, their ratios and the real-time factor."""
     uavm = load_model()
@@ -68,12 +78,14 @@ def bench_core(steps: int = 3000, repeats: int = 5) -> dict[str, Any]:
     setpoint = VehicleSetpoint(UavSetpoint(np.zeros(3)), np.array((0.6, 0.0, -0.75, 0.0, 0.0, 0.0)))
     _time_steps(vehicle, setpoint, WARMUP_STEPS)
     _time_steps(sensed, setpoint, WARMUP_STEPS)
-    step_times, sensed_times, floor_times = [], [], []
+    step_times, sensed_times, floor_times, recorded_times = [], [], [], []
     for _ in range(repeats):
         step_times.append(_time_steps(vehicle, setpoint, steps))
         sensed_times.append(_time_steps(sensed, setpoint, steps))
         floor_times.append(_time_floor(vehicle, steps))
+        recorded_times.append(_time_recorded(uavm, steps))
     step_us = statistics.median(step_times) * 1e6
+    recorded_us = statistics.median(recorded_times) * 1e6
     sensed_us = statistics.median(sensed_times) * 1e6
     floor_us = statistics.median(floor_times) * 1e6
     dt = vehicle.dt
@@ -83,6 +95,8 @@ def bench_core(steps: int = 3000, repeats: int = 5) -> dict[str, Any]:
         "sensed_over_ideal": round(sensed_us / step_us, 3),
         "floor_us": round(floor_us, 3),
         "ratio": round(step_us / floor_us, 3),
+        "recorded_step_us": round(recorded_us, 3),
+        "recorded_over_step": round(recorded_us / step_us, 3),
         "real_time_factor": round(dt / (step_us * 1e-6), 2),
         "control_rate_hz": 1.0 / dt,
         "steps": steps,

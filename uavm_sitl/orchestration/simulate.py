@@ -21,8 +21,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from firmware_sim.core.control.uav import UavSetpoint
+from firmware_sim.core.jit import kernel
 from firmware_sim.core.kinematics import smallest_singular_value
 from firmware_sim.core.model import UavmModel, load_model
+from firmware_sim.core.step_kernel import ARM_COMMAND, CONTACT, PC, PORTS, TAU_B
 from firmware_sim.core.vehicle import StepRecord, Vehicle, VehicleSetpoint
 from uavm_sitl.contracts.errors import ScenarioError, SimulationError
 from uavm_sitl.contracts.params import ParamSet
@@ -90,6 +92,40 @@ class RunResult:
     series: dict[str, Array]
     wall_time_s: float
     stopped: str | None = None  # why the run ended early (Ctrl-C, divergence); None if it ran to the end
+
+
+def _fill_row(row: Array, record: StepRecord, setpoint: VehicleSetpoint, vehicle: Vehicle) -> None:
+    """Write ``record``'s row of :func:`columns` into ``row`` (the compiled step's records in one call)."""
+    if record.packed is not None:
+        budget_z, budget_w = vehicle.port_z.threshold, vehicle.port_w.threshold
+        _ideal_row(record.t, record.sensed.packed, record.packed, setpoint.uav.position, setpoint.x_e, budget_z, budget_w, row)
+    else:
+        row[:] = _row(record, setpoint, vehicle)
+
+
+@kernel
+def _ideal_row(
+    t: float, sensed: Array, out: Array, uav_setpoint: Array, x_des: Array, budget_z: float, budget_w: float, row: Array
+) -> None:
+    """:func:`_row` of an ideal step from its packed vectors (kinematics.Sensed, step_kernel offsets)."""
+    row[0] = t
+    row[1:4] = sensed[0:3]  # r_f
+    row[4:7] = sensed[12:15]  # phi_f
+    row[7:13] = sensed[111:117]  # v_f, w_f
+    row[13:16] = uav_setpoint
+    row[16:22] = sensed[18:24]  # x_e
+    row[22:28] = x_des
+    row[28:31] = sensed[123:126]  # r_e
+    row[31:37] = sensed[27:33]  # q_m
+    row[37:40] = out[CONTACT : CONTACT + 3]
+    row[40:44] = out[TAU_B + 2 : TAU_B + 6]  # f_th, tau_uav after the PC
+    row[44:50] = out[ARM_COMMAND : ARM_COMMAND + 6]  # tau_m
+    row[50], row[51], row[52], row[53] = out[PC + 2], out[PC + 3], budget_z, budget_w  # E_obs, budgets
+    row[54:56] = out[PC : PC + 2]  # D^pc
+    row[56:58] = out[PC + 4 : PC + 6]  # PC active
+    row[58] = out[ARM_COMMAND + 18]  # spring energy
+    row[59:63] = out[PORTS : PORTS + 4]
+    row[63] = smallest_singular_value(sensed[75:111].reshape(6, 6))
 
 
 def _row(record: StepRecord, setpoint: VehicleSetpoint, vehicle: Vehicle) -> list[float]:
@@ -175,7 +211,7 @@ def run_scenario(
                 setpoint = _vehicle_setpoint(scenario, t)
                 next_change = _next_change(scenario, t)
             record = vehicle.step(setpoint)
-            table[k] = _row(record, setpoint, vehicle)
+            _fill_row(table[k], record, setpoint, vehicle)
             done = k + 1
             if progress is not None and k % report_every == 0:
                 progress(t)
