@@ -29,7 +29,8 @@ are constrained as :mod:`tests.fuzz.fuzz_frames` says. :class:`StreamChecks`,
 :func:`changed_params`, :func:`check_states` and :func:`handler_errors` do no I/O and are
 unit-tested.
 
-Run the long campaign with ``python -m tests.fuzz.mavlink_fuzz --frames 100000 --seed 1``.
+Run the long campaign with ``python -m tests.fuzz.mavlink_fuzz --frames 100000 --seed 1``, or split
+by seed over Ray with ``--shards K [--address ADDR]`` (:mod:`tests.fuzz.shards`).
 """
 
 from __future__ import annotations
@@ -382,9 +383,25 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--frames", type=int, default=100_000)
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--log", type=Path, default=None, help="keep the vehicle's --log here")
+    p.add_argument("--shards", type=int, default=None, metavar="K",
+                   help="split the frames over K Ray tasks, shard k with seed SEED+k (tests/fuzz/shards.py)")
+    p.add_argument("--address", default=None, help="with --shards: a running Ray cluster (default: a local one)")
+    p.add_argument("--temp-dir", type=Path, default=None, help="with --shards: the local Ray cluster's temporary folder")
     args = p.parse_args(argv)
-    report = run_campaign(args.frames, args.seed, args.log)
+    if args.shards is None:
+        report = run_campaign(args.frames, args.seed, args.log)
+        print(report.summary())
+        return 1 if report.failures() else 0
+    from tests.fuzz.shards import run_sharded
+    from uavm_sitl.orchestration.fleet.shards import render_outcomes
+
+    try:
+        report, outcomes = run_sharded(args.frames, args.seed, args.shards, args.address, args.temp_dir)
+    except UavmError as exc:
+        print(f"mavlink_fuzz: error: {exc}", file=sys.stderr)
+        return 2
     print(report.summary())
+    print(render_outcomes(outcomes, "frames"))
     return 1 if report.failures() else 0
 
 

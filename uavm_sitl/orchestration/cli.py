@@ -5,7 +5,7 @@
     uavm-sitl scenario NAME [--out DIR] [--duration S] [--set KEY=VALUE ...]
     uavm-sitl bench [--json] [--steps N] [--vehicle [--vehicle-seconds S] [--vehicle-runs N]]
     uavm-sitl demo [--speed X|max] [--sensed]
-    uavm-sitl soak [--sim-s S] [--seed N] [--env ENV] [--out DIR] [--window-s S] [--json FILE]
+    uavm-sitl soak [--sim-s S] [--seed N] [--env ENV] [--out DIR] [--window-s S] [--json FILE] [--shards K [--address ADDR]]
     uavm-sitl router [--listen EP] [--zenoh-auth FILE [--sysid N ...]] [--write-config DIR]
     uavm-sitl report RECORDING --out DIR [--scenario NAME]   figures and metrics.json from a recording
     uavm-sitl fleet N [--env ENV] [--speed X] [--router [EP]] [--base-instance B]   N vehicles (docs/fleet.md)
@@ -27,6 +27,7 @@ from typing import Any
 
 from uavm_sitl.contracts.errors import UavmError
 from uavm_sitl.contracts.params import PARAMETERS, ParamSet, parse_assignments
+from uavm_sitl.orchestration import fleet
 from uavm_sitl.orchestration.scenarios import SCENARIOS, get_scenario
 
 EXIT_USAGE = 2
@@ -68,6 +69,7 @@ def _build_parser() -> argparse.ArgumentParser:
     p_soak.add_argument("--out", type=Path, default=None, help="folder for recordings and logs (default ./runs/soak-...)")
     p_soak.add_argument("--window-s", type=float, default=60.0, help="rate-check window in simulated s (default 60)")
     p_soak.add_argument("--json", type=Path, default=None, metavar="FILE", help="also write the report as JSON")
+    fleet.add_shard_options(p_soak)  # --shards K [--address ADDR] [--temp-dir DIR]: split by seed over Ray
     # --- end soak ---
     p_router = sub.add_parser("router", help="a Zenoh router for vehicles on several machines, optionally locked down")
     p_router.add_argument("--listen", default=None, metavar="ENDPOINT",
@@ -81,8 +83,6 @@ def _build_parser() -> argparse.ArgumentParser:
     from uavm_sitl.orchestration import recording_report
 
     recording_report.register(sub)
-    from uavm_sitl.orchestration import fleet
-
     fleet.register(sub)
     return parser
 
@@ -276,6 +276,10 @@ def _cmd_soak(args: argparse.Namespace) -> int:
     from uavm_sitl.orchestration.soak import SoakOptions, check_json_path, run_soak, write_json
 
     options = SoakOptions(sim_s=args.sim_s, seed=args.seed, env=args.env, out=args.out, window_s=args.window_s)
+    if fleet.shard_request(args):  # uavm_sitl/orchestration/fleet/soak_shards.py
+        from uavm_sitl.orchestration.fleet.soak_shards import run_sharded_soak
+
+        return run_sharded_soak(options, args.shards, args.address, args.temp_dir, args.json)
     options.validate()
     if args.json is not None:
         check_json_path(args.json)

@@ -61,3 +61,12 @@ def add_shard_options(parser: argparse.ArgumentParser) -> None:
                         help="with --shards: a running Ray cluster (default: a local one for this run)")
     parser.add_argument("--temp-dir", type=Path, default=None, metavar="DIR",
                         help="with --shards and no --address: the local Ray cluster's temporary folder")
+
+
+def shard_request(args: argparse.Namespace) -> bool:
+    """True when the command was given ``--shards``; UavmError for --address or --temp-dir without it."""
+    from uavm_sitl.contracts.errors import UavmError
+
+    if args.shards is None and (args.address is not None or args.temp_dir is not None):
+        raise UavmError("--address and --temp-dir go with --shards K")
+    return args.shards is not None
