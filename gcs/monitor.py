@@ -13,8 +13,10 @@ Three parts, each in its own module:
 
 Behaviour:
 
-- The vehicle is the first non-GCS system whose HEARTBEAT arrives; none within
-  ``--timeout`` wall seconds raises :class:`~gcs.errors.NoVehicle` (exit 2).
+- The vehicle is the first non-GCS system whose HEARTBEAT arrives (``--sysid N``: system N,
+  where several send, as a fleet's vehicles do to their shared GCS port); none within
+  ``--timeout`` wall seconds raises :class:`~gcs.errors.NoVehicle` (exit 2). One monitor
+  follows one vehicle: for a fleet, one monitor per system id (docs/fleet.md).
 - Once its system id is known the monitor subscribes to ``uavm/<sysid>/**`` at
   :func:`gcs.endpoints.vehicle_zenoh_endpoint` (``--zenoh`` overrides); an
   unreachable endpoint shows as such and is retried every
@@ -97,6 +99,9 @@ def register(subparsers: Any, common: argparse.ArgumentParser) -> None:
                    "wall seconds), print one frame and exit")  # fmt: skip
     p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds of simulation time")
     p.add_argument("--no-zenoh", action="store_true", help="MAVLink only: do not subscribe to the Zenoh streams")
+    p.add_argument("--sysid", type=int, metavar="N",
+                   help="follow system N only, where several vehicles send (a fleet's shared GCS port); default: the "
+                   "first vehicle heard")  # fmt: skip
     p.add_argument("--refresh", type=float, default=DEFAULT_REFRESH_HZ, metavar="HZ",
                    help=f"refreshes per wall second (default {DEFAULT_REFRESH_HZ:g}, "
                    f"{REFRESH_RANGE_HZ[0]:g}..{REFRESH_RANGE_HZ[1]:g})")  # fmt: skip
@@ -118,6 +123,8 @@ def _check(args: argparse.Namespace) -> None:
         raise UavmError(f"--link-timeout must be a positive number of seconds, got {args.link_timeout}")
     if args.log_lines is not None and not 0 <= args.log_lines <= 1000:
         raise UavmError(f"--log-lines must be 0..1000, got {args.log_lines}")
+    if args.sysid is not None and not 1 <= args.sysid <= 255:
+        raise UavmError(f"--sysid must be a MAVLink system id 1..255, got {args.sysid}")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -438,7 +445,7 @@ class Monitor:
     def __init__(self, args: argparse.Namespace, mavlink: MavlinkFeed, zenoh: ZenohFeed, output: _Output) -> None:
         self.args = args
         self.mavlink, self.zenoh, self.output = mavlink, zenoh, output
-        self.state = MonitorState(link_timeout_s=args.link_timeout)
+        self.state = MonitorState(link_timeout_s=args.link_timeout, follow_sysid=args.sysid)
         self._t0 = time.monotonic()
         self.period_s = 1.0 / args.refresh
         self.duration_s: float | None = args.duration if args.duration is not None else DEFAULT_ONCE_S if args.once else None
@@ -468,7 +475,8 @@ class Monitor:
             now = self.wall()
             if state.sysid is None:
                 if now > self.args.timeout:
-                    raise NoVehicle(f"no vehicle heartbeat on {self.mavlink.endpoint.mavsdk_url} within {self.args.timeout:g} s")
+                    which = "vehicle" if self.args.sysid is None else f"system {self.args.sysid}"
+                    raise NoVehicle(f"no {which} heartbeat on {self.mavlink.endpoint.mavsdk_url} within {self.args.timeout:g} s")
             elif self._found_wall is None:
                 self._found_wall = now
             self._pump_zenoh(now)

@@ -58,10 +58,13 @@ EXPECTED_MAVLINK_HZ: Final[dict[str, float]] = dict(DEFAULT_RATES_HZ)
 class MonitorState(_MavlinkMessages):
     """What the monitor knows about one vehicle, from its MAVLink messages and Zenoh batches."""
 
-    def __init__(self, *, link_timeout_s: float = DEFAULT_LINK_TIMEOUT_S, log_lines: int = DEFAULT_LOG_LINES) -> None:
+    def __init__(self, *, link_timeout_s: float = DEFAULT_LINK_TIMEOUT_S, log_lines: int = DEFAULT_LOG_LINES,
+                 follow_sysid: int | None = None) -> None:  # fmt: skip
+        """``follow_sysid``: the one system to follow where several send (a fleet's shared GCS port); None: the first."""
         if not link_timeout_s > 0:
             raise ValueError(f"link_timeout_s must be > 0, got {link_timeout_s}")
         self.link_timeout_s = link_timeout_s
+        self.follow_sysid = follow_sysid
         self.sysid: int | None = None
         self.compid: int | None = None
         self.boot = 0
@@ -114,6 +117,8 @@ class MonitorState(_MavlinkMessages):
         if kind == "BAD_DATA":
             return False
         if self.sysid is None:
+            if self.follow_sysid is not None and msg.get_srcSystem() != self.follow_sysid:
+                return False  # another vehicle of the fleet
             if kind != "HEARTBEAT" or msg.type == MavType.GCS or msg.autopilot == MavAutopilot.INVALID:
                 self._early.append((msg, wall_s))  # e.g. the STATUSTEXT a vehicle sends before its first HEARTBEAT
                 return False

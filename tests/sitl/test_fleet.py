@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import json
 import os
 import queue
 import re
@@ -19,7 +20,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -33,18 +34,14 @@ from uavm_sitl.orchestration.fleet.layout import fleet_layout, free_base_instanc
 from uavm_sitl.transport import ports
 from uavm_sitl.transport.zenoh_client import open_session
 
-from .mavsdk_support import (
-    TEST_WALL_LIMIT_S,
-    Recorder,
-    SimClock,
-    discover,
-    free_api_port,
-    ready_to_arm,
-)
+from .mavsdk_support import Recorder, SimClock, discover, free_api_port
 from .test_zenoh_access import _free_port
 
 READY_WALL_S = 90.0  # wall: three vehicles import Pinocchio at once on a shared machine
 STOP_WALL_S = 30.0  # wall: SIGTERM to the fleet's exit
+#: wall: the safety net of each wait in flight; three vehicles at --speed max share two cores with everything
+#: else, so a second of simulation time can take several of wall time (MAVSDK then even misses heartbeats)
+FLIGHT_WALL_S = 120.0
 TAKEOFF_ALT_M = float(PARAMETERS["MIS_TAKEOFF_ALT"].default)
 
 
@@ -128,16 +125,26 @@ async def _listening(port: int) -> tuple[Any, Any]:
     return mavsdk, config
 
 
+async def _until(clock: SimClock, cond: Callable[[], object], within_s: float, what: str) -> float:
+    """:meth:`SimClock.until` with the fleet's wall-clock net: three vehicles share the machine's cores."""
+    deadline_ms, wall_deadline = clock.now_ms + within_s * 1000.0, time.monotonic() + FLIGHT_WALL_S
+    while not cond():
+        assert clock.now_ms <= deadline_ms, f"{what}: not within {within_s} s of simulation time"
+        assert time.monotonic() < wall_deadline, f"{what}: stalled at t = {clock.now_s:.3f} s"
+        await clock._next_tick()
+    return clock.now_s
+
+
 async def _take_off(drone: Any) -> float:
     """Arm and take off; the simulation time at which the vehicle holds in the air near MIS_TAKEOFF_ALT."""
     from mavsdk.asyncio.plugins.telemetry import FlightMode, LandedState
 
-    await ready_to_arm(drone)
     async with SimClock(drone) as clock, \
+            Recorder(clock, drone.telemetry.subscribe_health()) as health, \
             Recorder(clock, drone.telemetry.subscribe_landed_state()) as landed, \
             Recorder(clock, drone.telemetry.subscribe_flight_mode()) as mode, \
             Recorder(clock, drone.telemetry.subscribe_position()) as position:  # fmt: skip
-        await landed.first(2.0, "landed state")
+        await _until(clock, lambda: health.latest is not None and health.latest.is_armable, 30.0, "ready to arm")
         await drone.action.arm()
         await drone.action.takeoff()
 
@@ -146,7 +153,7 @@ async def _take_off(drone: Any) -> float:
             return (landed.latest == LandedState.IN_AIR and mode.latest == FlightMode.HOLD and pos is not None
                     and abs(pos.relative_altitude_m - TAKEOFF_ALT_M) < 0.3)  # fmt: skip
 
-        return await clock.until(up, 30.0, f"system {drone.system_id} holding at {TAKEOFF_ALT_M} m")
+        return await _until(clock, up, 30.0, f"system {drone.system_id} holding at {TAKEOFF_ALT_M} m")
 
 
 async def _fly_all(fleet: Fleet, sysids: list[int], mavsdks: list[tuple[Any, Any]]) -> list[float]:
@@ -174,7 +181,7 @@ def test_three_vehicles_each_fly_a_takeoff_through_its_own_port_and_one_zenoh_su
             session = open_session(router, mode="client")
             try:
                 subscriber = session.declare_subscriber("uavm/**", on_sample)
-                times = asyncio.run(asyncio.wait_for(_fly_all(fleet, sysids, mavsdks), TEST_WALL_LIMIT_S))
+                times = asyncio.run(asyncio.wait_for(_fly_all(fleet, sysids, mavsdks), 2 * FLIGHT_WALL_S))
                 assert all(t > 0 for t in times)
                 subscriber.undeclare()
             finally:
@@ -194,11 +201,23 @@ def _child_pids(pid: int) -> list[int]:
     return [int(p) for p in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
 
 
-def test_a_vehicle_that_dies_is_named_and_the_fleet_stops(tmp_path: Path) -> None:
-    base = free_base_instance(2)
-    with running_fleet(tmp_path, "2", "--base-instance", str(base), "--gcs-port", str(free_api_port()),
+def _monitor_once(gcs_port: int, sysid: int) -> dict[str, Any]:
+    """``uavm-gcs monitor --sysid`` on the fleet's shared GCS port for 1 s of simulation time: its JSON snapshot."""
+    cmd = [sys.executable, "-m", "gcs.cli", "monitor", "--connect", f"udpin://127.0.0.1:{gcs_port}", "--sysid", str(sysid),
+           "--once", "--json", "--duration", "1", "--timeout", "30"]  # fmt: skip
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    return dict(json.loads(done.stdout.splitlines()[-1]))
+
+
+def test_a_monitor_follows_one_system_id_and_a_vehicle_that_dies_stops_the_fleet(tmp_path: Path) -> None:
+    base, gcs_port = free_base_instance(2), free_api_port()
+    with running_fleet(tmp_path, "2", "--base-instance", str(base), "--gcs-port", str(gcs_port),
                        "--set", "SIM_SENSED=0") as fleet:  # fmt: skip
         assert f"tcp/127.0.0.1:{ports.ZENOH_BASE_PORT + base + 1}" in fleet.output[2]  # peers: each its own endpoint
+        snapshot = _monitor_once(gcs_port, base + 2)  # the second vehicle, where both send; Zenoh at its default
+        assert (snapshot["link"]["sysid"], snapshot["zenoh"]["status"]) == (base + 2, "connected"), snapshot
+        assert all(stream["samples"] > 0 for stream in snapshot["zenoh"]["streams"])
         victim = next(p for p in _child_pids(fleet.process.pid)
                       if f"--instance\0{base + 1}\0" in Path(f"/proc/{p}/cmdline").read_text())  # fmt: skip
         os.kill(victim, signal.SIGKILL)

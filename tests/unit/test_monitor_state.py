@@ -196,6 +196,19 @@ def test_only_the_vehicle_is_monitored_and_what_it_sent_before_its_heartbeat_is_
     assert [line.text for line in snap.log if line.source == "vehicle"] == ["Contact made at t=0.000 s (20.0 N)"]
 
 
+def test_following_one_system_id_ignores_the_other_vehicles_of_a_fleet() -> None:
+    state = MonitorState(follow_sysid=3)
+    first, followed = Sender(2, 1), Sender(3, 1)
+    assert not state.feed_mavlink(first.wire(heartbeat()), 0.0)  # heard first, but not the one asked for
+    assert not state.feed_mavlink(first.wire(message("STATUSTEXT", severity=6, text=b"not mine")), 0.1)
+    assert state.sysid is None
+    assert state.feed_mavlink(followed.wire(heartbeat()), 0.2)
+    assert not state.feed_mavlink(first.wire(heartbeat()), 0.3)
+    snap = state.snapshot(0.3)
+    assert (state.sysid, snap.link.sysid) == (3, 3)
+    assert not [line for line in snap.log if line.source == "vehicle"]
+
+
 @pytest.mark.parametrize("speed", [1.0, 10.0])
 def test_mavlink_rates_are_per_second_of_simulation_time(speed: float) -> None:
     state, vehicle = MonitorState(), FakeVehicle()
