@@ -135,7 +135,7 @@ def run_fleet(options: FleetOptions) -> int:
                 _announce(slots, options, out)
                 code = _watch(children)
         except KeyboardInterrupt:
-            print(f"uavm-sitl fleet: stopped {len(slots)} vehicles", file=sys.stderr, flush=True)
+            print(f"uavm-sitl fleet: stopped {_vehicles(len(slots))}", file=sys.stderr, flush=True)
         _summary(children)
     finally:
         for child in children:
@@ -162,8 +162,12 @@ def _announce(slots: list[Slot], options: FleetOptions, out: Path) -> None:
         print(render_table(slots))
     ids = f"{slots[0].system_id}..{slots[-1].system_id}" if len(slots) > 1 else str(slots[0].system_id)
     zenoh = f"zenoh router {options.router}" if options.router is not None else "zenoh peers"
-    print(f"uavm-sitl fleet ready: {len(slots)} vehicles, system ids {ids}, speed {options.speed}, {zenoh}; "
+    print(f"uavm-sitl fleet ready: {_vehicles(len(slots))}, system ids {ids}, speed {options.speed}, {zenoh}; "
           f"logs in {out}; Ctrl-C stops them", flush=True)  # fmt: skip
+
+
+def _vehicles(count: int) -> str:
+    return f"{count} vehicle{'' if count == 1 else 's'}"
 
 
 def _spawn(name: str, cmd: list[str], log_path: Path, slot: Slot | None) -> _Child:
