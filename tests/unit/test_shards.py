@@ -5,6 +5,8 @@ The run itself (two shards of the fuzz campaign on a local cluster) is tests/fuz
 
 from __future__ import annotations
 
+import signal
+import subprocess
 import sys
 from collections import Counter
 from pathlib import Path
@@ -15,7 +17,14 @@ from tests.fuzz.mavlink_fuzz import Report
 from tests.fuzz.shards import fuzz_plan, merge_reports
 from uavm_sitl.contracts.errors import UavmError
 from uavm_sitl.orchestration.cli import main
-from uavm_sitl.orchestration.fleet.shards import INSTALL_HINT, Outcome, import_ray, render_outcomes, split
+from uavm_sitl.orchestration.fleet.shards import (
+    INSTALL_HINT,
+    Outcome,
+    _sigint_unblocked,
+    import_ray,
+    render_outcomes,
+    split,
+)
 from uavm_sitl.orchestration.fleet.soak_shards import merged, soak_plan
 from uavm_sitl.orchestration.soak import SoakOptions
 
@@ -77,3 +86,20 @@ def test_bad_shard_options_are_one_line_and_exit_2(args: list[str], message: str
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and message in err, err
     assert not (tmp_path / "never").exists()
+
+
+def _child_blocks_sigint() -> bool:
+    status = subprocess.run(["grep", "SigBlk", "/proc/self/status"], capture_output=True, text=True, check=True).stdout
+    return bool(int(status.split()[1], 16) & (1 << (signal.SIGINT - 1)))
+
+
+def test_a_shard_starts_its_processes_with_sigint_deliverable() -> None:
+    """Ray's workers block SIGINT; the soak's recorder, started from one, must still stop on it."""
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})  # as in a Ray worker
+    try:
+        assert _child_blocks_sigint()
+        with _sigint_unblocked():
+            assert not _child_blocks_sigint()
+        assert signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, [])  # the worker's mask is restored
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)

@@ -21,6 +21,7 @@ Interface: :func:`plan` (pure) -> :func:`run_shards` -> :func:`render_outcomes` 
 
 from __future__ import annotations
 
+import signal
 import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -123,8 +124,23 @@ def cluster(address: str | None, temp_dir: Path | None) -> Iterator[Any]:
 def _timed(task: Callable[[Shard], tuple[bool, Any]], shard: Shard) -> tuple[bool, Any, float]:
     """Runs in the Ray task: the task's (passed, value) and its wall time."""
     started = time.monotonic()
-    passed, value = task(shard)
+    with _sigint_unblocked():
+        passed, value = task(shard)
     return passed, value, time.monotonic() - started
+
+
+@contextmanager
+def _sigint_unblocked() -> Iterator[None]:
+    """SIGINT deliverable while the task runs.
+
+    Ray's workers block SIGINT, and a blocked signal stays blocked in every process they start:
+    the soak's recorder (``uavm-gcs record``, stopped with SIGINT) would never hear it.
+    """
+    previous = signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 def run_shards(task: Callable[[Shard], tuple[bool, Any]], shards: Sequence[Shard], *, address: str | None = None,
