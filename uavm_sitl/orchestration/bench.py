@@ -109,14 +109,20 @@ def bench_vehicle(sim_seconds: float = 20.0, runs: int = 3) -> dict[str, Any]:
 
     Each run starts a fresh vehicle process for ``sim_seconds`` of simulation
     time; the factor is the simulation time over the wall time of its loop, as
-    the process reports on exit. The median of ``runs`` is returned with each run.
+    the process reports on exit. The median of ``runs`` is returned with each run,
+    then two vehicles started together (each with its own ports and listeners): each
+    one's factor over the lone median says what a second vehicle costs on this machine.
     """
-    factors = [_vehicle_run(sim_seconds) for _ in range(runs)]
-    return {"vehicle_real_time_factor": round(statistics.median(factors), 2), "vehicle_runs": factors,
-            "vehicle_sim_seconds": sim_seconds}  # fmt: skip
+    factors = [_vehicle_runs(sim_seconds, 1)[0] for _ in range(runs)]
+    lone = statistics.median(factors)
+    pair = _vehicle_runs(sim_seconds, 2)
+    return {"vehicle_real_time_factor": round(lone, 2), "vehicle_runs": factors, "vehicle_sim_seconds": sim_seconds,
+            "two_vehicles_real_time_factors": pair,
+            "two_vehicles_over_lone": [round(f / lone, 3) for f in pair]}  # fmt: skip
 
 
-def _vehicle_run(sim_seconds: float) -> float:
+def _vehicle_runs(sim_seconds: float, count: int) -> list[float]:
+    """Start ``count`` vehicles at once, each on its own free ports with two listening sockets; their factors."""
     import re
     import socket
     import subprocess
@@ -125,23 +131,34 @@ def _vehicle_run(sim_seconds: float) -> float:
 
     from uavm_sitl.transport.ports import free_layout
 
-    layout = free_layout()
-    listeners = []
-    for port in (layout.gcs_port, layout.api_remote):  # the ground tools' sockets, so every send is received
-        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
-        sock.bind(("127.0.0.1", port))
-        listeners.append(sock)
-    cmd = [sys.executable, "-m", "firmware_sim.io.node", *layout.args(), "--speed", "max", "--duration", str(sim_seconds)]
-    with tempfile.TemporaryFile(mode="w+") as err:
-        try:
-            result = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=err, timeout=600, check=False)
-        finally:
-            for sock in listeners:
-                sock.close()
-        err.seek(0)
-        log = err.read()
-    match = re.search(r"real-time factor ([0-9.]+)", log)
-    if result.returncode != 0 or match is None:
-        raise RuntimeError(f"firmware-sim failed (exit {result.returncode}): {log.strip()[-500:]}")
-    return float(match.group(1))
+    listeners, processes = [], []
+    try:
+        for _ in range(count):
+            layout = free_layout()
+            for port in (layout.gcs_port, layout.api_remote):  # the ground tools' sockets, so every send is received
+                sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
+                sock.bind(("127.0.0.1", port))
+                listeners.append(sock)
+            cmd = [sys.executable, "-m", "firmware_sim.io.node", *layout.args(), "--speed", "max",
+                   "--duration", str(sim_seconds)]  # fmt: skip
+            err = tempfile.TemporaryFile(mode="w+")  # noqa: SIM115 (closed in the finally: one per vehicle)
+            processes.append((subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err), err))
+        factors = []
+        for process, err in processes:
+            code = process.wait(timeout=600)
+            err.seek(0)
+            log = err.read()
+            match = re.search(r"real-time factor ([0-9.]+)", log)
+            if code != 0 or match is None:
+                raise RuntimeError(f"firmware-sim failed (exit {code}): {log.strip()[-500:]}")
+            factors.append(float(match.group(1)))
+        return factors
+    finally:
+        for process, err in processes:
+            if process.poll() is None:
+                process.kill()
+                process.wait()
+            err.close()
+        for sock in listeners:
+            sock.close()

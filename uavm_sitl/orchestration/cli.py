@@ -249,11 +249,15 @@ def _cmd_bench(args: argparse.Namespace) -> int:
               f"{result['sensed_over_ideal']:.2f}x the full step)")
         print(f"floor       {result['floor_us']:8.2f} us  (the bare Pinocchio calls the step makes)")
         print(f"ratio       {result['ratio']:8.2f}")
+        print(f"recorded    {result['recorded_step_us']:8.2f} us  (uavm-sitl scenario wall: one row per step; "
+              f"{result['recorded_over_step']:.2f}x the full step)")
         print(f"real-time factor at {result['control_rate_hz']:.0f} Hz: {result['real_time_factor']:.1f}")
         if args.vehicle:
             runs = ", ".join(f"{f:.2f}" for f in result["vehicle_runs"])
             print(f"firmware-sim --speed max (MAVLink + Zenoh): real-time factor {result['vehicle_real_time_factor']:.1f}"
                   f"  (median of {runs})")
+            pair = ", ".join(f"{f:.2f}" for f in result["two_vehicles_over_lone"])
+            print(f"two vehicles at once: each at {pair} of a lone vehicle's real-time factor")
     return 0
 
 
