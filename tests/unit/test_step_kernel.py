@@ -128,6 +128,6 @@ def test_a_recorded_row_of_the_fused_step_is_the_records_row(uavm: UavmModel) ->
     for _ in range(400):
         record = vehicle.step(setpoint)
         assert record.packed is not None
-        simulate._fill_row(row, record, setpoint, vehicle)
+        simulate.fill_row(row, record, setpoint, vehicle)
         assert row.tolist() == simulate._row(record, setpoint, vehicle)
     assert row[simulate.INDEX["force_x_N"]] != 0.0

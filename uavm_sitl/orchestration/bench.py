@@ -21,7 +21,7 @@ import numpy as np
 import pinocchio as pin
 
 from firmware_sim.core.control.uav import UavSetpoint
-from firmware_sim.core.model import UavmModel, load_model
+from firmware_sim.core.model import load_model
 from firmware_sim.core.vehicle import Vehicle, VehicleSetpoint
 from uavm_sitl.contracts.params import ParamSet
 
@@ -60,44 +60,57 @@ def _time_floor(vehicle: Vehicle, steps: int) -> float:
     return (time.perf_counter() - started) / steps
 
 
-def _time_recorded(uavm: UavmModel, steps: int) -> float:
-    """Seconds per step of ``uavm-sitl scenario wall`` as it records (one row per step), without its outputs."""
-    from uavm_sitl.orchestration.scenarios import get_scenario
-    from uavm_sitl.orchestration.simulate import run_scenario
+def _time_recorded(vehicle: Vehicle, setpoint: VehicleSetpoint, steps: int) -> float:
+    """Seconds per step as ``uavm-sitl scenario`` records: the step, then its row of the table (simulate.fill_row)."""
+    from uavm_sitl.orchestration.simulate import columns, fill_row
 
-    scenario = get_scenario("wall")
-    run = run_scenario(scenario, ParamSet(), duration_s=steps * float(ParamSet()["SIM_DT"]), uavm=uavm)
-    return run.wall_time_s / steps
+    table = np.empty((steps, len(columns(vehicle.sensing))))
+    step = vehicle.step
+    started = time.perf_counter()
+    for k in range(steps):
+        fill_row(table[k], step(setpoint), setpoint, vehicle)
+    return (time.perf_counter() - started) / steps
+
+
+CHUNKS = 10  # each repeat alternates the four timings in this many slices, so a change of load hits all alike
 
 
 def bench_core(steps: int = 3000, repeats: int = 5) -> dict[str, Any]:
-    """Median µs per full step (ideal and sensed) and per floor, their ratios and the real-time factor."""
+    """Median µs per full step (ideal, recorded, sensed) and per floor, their ratios and the real-time factor.
+
+    Every repeat times the four in :data:`CHUNKS` alternating slices of ``steps / CHUNKS``
+    steps; a ratio is the median over the slices of the two timings taken side by side,
+    which keeps it steady on a shared machine where the absolute figures move.
+    """
     uavm = load_model()
     vehicle = Vehicle(uavm, ParamSet(), environment="wall")
+    recorded = Vehicle(uavm, ParamSet(), environment="wall")
     sensed = Vehicle(uavm, ParamSet({"SIM_SENSED": 1}), environment="wall")
     setpoint = VehicleSetpoint(UavSetpoint(np.zeros(3)), np.array((0.6, 0.0, -0.75, 0.0, 0.0, 0.0)))
-    _time_steps(vehicle, setpoint, WARMUP_STEPS)
-    _time_steps(sensed, setpoint, WARMUP_STEPS)
-    step_times, sensed_times, floor_times, recorded_times = [], [], [], []
-    for _ in range(repeats):
-        step_times.append(_time_steps(vehicle, setpoint, steps))
-        sensed_times.append(_time_steps(sensed, setpoint, steps))
-        floor_times.append(_time_floor(vehicle, steps))
-        recorded_times.append(_time_recorded(uavm, steps))
-    step_us = statistics.median(step_times) * 1e6
-    recorded_us = statistics.median(recorded_times) * 1e6
-    sensed_us = statistics.median(sensed_times) * 1e6
-    floor_us = statistics.median(floor_times) * 1e6
+    for v in (vehicle, recorded, sensed):
+        _time_steps(v, setpoint, WARMUP_STEPS)
+    chunk = max(steps // CHUNKS, 10)
+    times: dict[str, list[float]] = {"step": [], "recorded": [], "sensed": [], "floor": []}
+    for _ in range(repeats * CHUNKS):
+        times["step"].append(_time_steps(vehicle, setpoint, chunk))
+        times["recorded"].append(_time_recorded(recorded, setpoint, chunk))
+        times["sensed"].append(_time_steps(sensed, setpoint, chunk))
+        times["floor"].append(_time_floor(vehicle, chunk))
+    us = {name: statistics.median(values) * 1e6 for name, values in times.items()}
+
+    def ratio(a: str, b: str) -> float:
+        return round(statistics.median(x / y for x, y in zip(times[a], times[b], strict=True)), 3)
+
     dt = vehicle.dt
     return {
-        "step_us": round(step_us, 3),
-        "sensed_step_us": round(sensed_us, 3),
-        "sensed_over_ideal": round(sensed_us / step_us, 3),
-        "floor_us": round(floor_us, 3),
-        "ratio": round(step_us / floor_us, 3),
-        "recorded_step_us": round(recorded_us, 3),
-        "recorded_over_step": round(recorded_us / step_us, 3),
-        "real_time_factor": round(dt / (step_us * 1e-6), 2),
+        "step_us": round(us["step"], 3),
+        "sensed_step_us": round(us["sensed"], 3),
+        "sensed_over_ideal": ratio("sensed", "step"),
+        "floor_us": round(us["floor"], 3),
+        "ratio": ratio("step", "floor"),
+        "recorded_step_us": round(us["recorded"], 3),
+        "recorded_over_step": ratio("recorded", "step"),
+        "real_time_factor": round(dt / (us["step"] * 1e-6), 2),
         "control_rate_hz": 1.0 / dt,
         "steps": steps,
         "repeats": repeats,

@@ -94,7 +94,7 @@ class RunResult:
     stopped: str | None = None  # why the run ended early (Ctrl-C, divergence); None if it ran to the end
 
 
-def _fill_row(row: Array, record: StepRecord, setpoint: VehicleSetpoint, vehicle: Vehicle) -> None:
+def fill_row(row: Array, record: StepRecord, setpoint: VehicleSetpoint, vehicle: Vehicle) -> None:
     """Write ``record``'s row of :func:`columns` into ``row`` (the compiled step's records in one call)."""
     if record.packed is not None:
         budget_z, budget_w = vehicle.port_z.threshold, vehicle.port_w.threshold
@@ -211,7 +211,7 @@ def run_scenario(
                 setpoint = _vehicle_setpoint(scenario, t)
                 next_change = _next_change(scenario, t)
             record = vehicle.step(setpoint)
-            _fill_row(table[k], record, setpoint, vehicle)
+            fill_row(table[k], record, setpoint, vehicle)
             done = k + 1
             if progress is not None and k % report_every == 0:
                 progress(t)
