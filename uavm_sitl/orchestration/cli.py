@@ -8,6 +8,7 @@
     uavm-sitl soak [--sim-s S] [--seed N] [--env ENV] [--out DIR] [--window-s S] [--json FILE]
     uavm-sitl router [--listen EP] [--zenoh-auth FILE [--sysid N ...]] [--write-config DIR]
     uavm-sitl report RECORDING --out DIR [--scenario NAME]   figures and metrics.json from a recording
+    uavm-sitl campaign FILE.yaml [--out DIR] [--address ADDR] [--workers N] [--resume] | --report DIR
 
 User errors (unknown scenario or parameter, invalid value, unwritable output)
 print one line and exit with code 2; no stack trace.
@@ -80,6 +81,9 @@ def _build_parser() -> argparse.ArgumentParser:
     from uavm_sitl.orchestration import recording_report
 
     recording_report.register(sub)
+    from uavm_sitl.orchestration import campaign  # --- campaign (uavm_sitl/orchestration/campaign/) ---
+
+    campaign.register(sub)
     return parser
 
 

@@ -1,0 +1,114 @@
+"""The campaign file's JSON Schema (``campaign.schema.json`` beside this module) and its faults as one line.
+
+The schema file lists the scenarios as ``"x-scenarios"``; they are filled from
+:data:`~uavm_sitl.orchestration.scenarios.SCENARIOS` when it is loaded (one source).
+
+Interface
+---------
+- :data:`SCHEMA` -- the completed schema (Draft 2020-12); :data:`FORMAT_VERSION` (1).
+- :func:`schema_error` ``(doc) -> CampaignFileError | None``: the first violation in file order
+  with its line and a reason a person can act on (an unknown key with a "did you mean").
+"""
+
+from __future__ import annotations
+
+import difflib
+import json
+from collections.abc import Mapping
+from importlib import resources
+from typing import Any
+
+import jsonschema
+
+from uavm_sitl.orchestration.campaign.document import CampaignFileError, DocPath, Document, format_path
+from uavm_sitl.orchestration.scenarios import SCENARIOS
+
+FORMAT_VERSION = 1
+
+
+def _fill_scenarios(node: object) -> None:
+    if isinstance(node, dict):
+        if node.get("enum") == ["x-scenarios"]:
+            node["enum"] = list(SCENARIOS)
+        for child in node.values():
+            _fill_scenarios(child)
+    elif isinstance(node, list):
+        for child in node:
+            _fill_scenarios(child)
+
+
+def _load_schema() -> dict[str, Any]:
+    text = resources.files(__package__).joinpath("campaign.schema.json").read_text(encoding="utf-8")
+    schema: dict[str, Any] = json.loads(text)
+    _fill_scenarios(schema)
+    return schema
+
+
+SCHEMA: Mapping[str, Any] = _load_schema()
+_VALIDATOR = jsonschema.Draft202012Validator(SCHEMA)
+_RANK = {"additionalProperties": 0, "type": 1}
+_TYPE_NAMES = {"number": "a number", "integer": "an integer", "object": "a mapping", "array": "a list",
+               "string": "text", "boolean": "true or false"}  # fmt: skip
+
+
+def schema_error(doc: Document) -> CampaignFileError | None:
+    """The first schema violation of ``doc`` in file order; None if it is valid."""
+    errors = list(_VALIDATOR.iter_errors(doc.data))
+    if not errors:
+        return None
+    unknown_at = {tuple(e.absolute_path) for e in errors if e.validator == "additionalProperties"}
+    candidates = []
+    for e in errors:
+        path: DocPath = tuple(e.absolute_path)
+        if e.validator == "required" and path in unknown_at:
+            continue  # the unknown key (a typo) says more than the missing one
+        where, reason = _explain(e, path)
+        candidates.append((doc.line(where), _RANK.get(str(e.validator), 2), format_path(where), reason))
+    line, _, where, reason = min(candidates)
+    return CampaignFileError(doc.file, line, f"{where}: {reason}" if where else reason)
+
+
+def _explain(e: jsonschema.ValidationError, path: DocPath) -> tuple[DocPath, str]:
+    """(where, reason) of one schema error."""
+    value, schema, kind = e.instance, e.schema, str(e.validator)
+    if kind == "additionalProperties":
+        allowed = list(schema.get("properties", {}))
+        key = next(k for k in value if k not in allowed)
+        close = difflib.get_close_matches(key, allowed, n=1, cutoff=0.6)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        return path + (key,), f"unknown key{hint}; allowed: {', '.join(allowed)}"
+    if kind == "type":
+        names = [e.validator_value] if isinstance(e.validator_value, str) else list(e.validator_value)
+        wanted = " or ".join(_TYPE_NAMES.get(str(n), str(n)) for n in names)
+        return path, f"expected {wanted}, got {_describe(value)}"
+    if kind == "required":
+        missing = [k for k in e.validator_value if k not in value]
+        return path, f"missing {', '.join(map(repr, missing))}"
+    if kind == "const" and path == ("version",):
+        return path, f"version {_describe(value)} is not supported (this uavm-sitl reads version {FORMAT_VERSION})"
+    if kind == "enum":
+        return path, f"{_describe(value)} is not one of {', '.join(map(str, e.validator_value))}"
+    if kind in ("minimum", "maximum", "exclusiveMinimum", "exclusiveMaximum"):
+        sign = {"minimum": ">=", "maximum": "<=", "exclusiveMinimum": ">", "exclusiveMaximum": "<"}[kind]
+        return path, f"{_describe(value)} must be {sign} {e.validator_value:g}{' ' + schema['x-unit'] if 'x-unit' in schema else ''}"
+    if kind == "pattern":
+        return path, f"{value!r} is not a parameter name (upper case, as EE_KP_T)" if "A-Z0-9_]{0,15}" in str(e.validator_value) else f"{value!r} is not allowed here"
+    if kind == "oneOf":
+        return path, f"{_describe(value)} is not {schema.get('description', 'allowed here')}"
+    if kind in ("minItems", "maxItems", "minProperties", "maxProperties"):
+        return path, f"{e.message}" if kind != "maxProperties" else f"one of {', '.join(schema.get('properties', {}))}, not {len(value)} of them"
+    if kind == "uniqueItems":
+        return path, "a value appears twice"
+    return path, e.message
+
+
+def _describe(value: object) -> str:
+    if value is None:
+        return "nothing (null)"
+    if isinstance(value, bool):
+        return f"{'true' if value else 'false'} (a boolean)"
+    if isinstance(value, (int, float)):
+        return f"{value:g}"
+    if isinstance(value, str):
+        return f"the text {value!r}"
+    return "a list" if isinstance(value, list) else "a mapping"
