@@ -80,12 +80,15 @@ def _explain(e: jsonschema.ValidationError, path: DocPath) -> tuple[DocPath, str
     if kind == "type":
         names = [e.validator_value] if isinstance(e.validator_value, str) else list(e.validator_value)
         wanted = " or ".join(_TYPE_NAMES.get(str(n), str(n)) for n in names)
-        return path, f"expected {wanted}, got {_describe(value)}"
+        hint = ""
+        if isinstance(value, str) and {"number", "integer"} & set(names) and _looks_numeric(value):
+            hint = " (YAML reads a number with an exponent as text unless it has a dot and a signed exponent: 1.0e+5)"
+        return path, f"expected {wanted}, got {_describe(value)}{hint}"
     if kind == "required":
         missing = [k for k in e.validator_value if k not in value]
         return path, f"missing {', '.join(map(repr, missing))}"
     if kind == "const" and path == ("version",):
-        return path, f"version {_describe(value)} is not supported (this uavm-sitl reads version {FORMAT_VERSION})"
+        return path, f"{_describe(value)} is not supported (this uavm-sitl reads version {FORMAT_VERSION})"
     if kind == "enum":
         return path, f"{_describe(value)} is not one of {', '.join(map(str, e.validator_value))}"
     if kind in ("minimum", "maximum", "exclusiveMinimum", "exclusiveMaximum"):
@@ -94,12 +97,31 @@ def _explain(e: jsonschema.ValidationError, path: DocPath) -> tuple[DocPath, str
     if kind == "pattern":
         return path, f"{value!r} is not a parameter name (upper case, as EE_KP_T)" if "A-Z0-9_]{0,15}" in str(e.validator_value) else f"{value!r} is not allowed here"
     if kind == "oneOf":
+        branches = schema["oneOf"]
+        inner = [c for c in e.context if _same_type(branches[c.relative_schema_path[0]], value)]
+        if inner:  # the branch of the value's own type says what is wrong inside it
+            first = min(inner, key=lambda c: tuple(map(str, c.absolute_path)))
+            return _explain(first, tuple(first.absolute_path))
         return path, f"{_describe(value)} is not {schema.get('description', 'allowed here')}"
     if kind in ("minItems", "maxItems", "minProperties", "maxProperties"):
         return path, f"{e.message}" if kind != "maxProperties" else f"one of {', '.join(schema.get('properties', {}))}, not {len(value)} of them"
     if kind == "uniqueItems":
         return path, "a value appears twice"
     return path, e.message
+
+
+def _same_type(branch: Mapping[str, Any], value: object) -> bool:
+    kinds = {"array": list, "object": dict, "string": str, "number": (int, float), "integer": int}
+    expected = kinds.get(str(branch.get("type")))
+    return expected is not None and isinstance(value, expected) and not isinstance(value, bool)
+
+
+def _looks_numeric(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def _describe(value: object) -> str:
