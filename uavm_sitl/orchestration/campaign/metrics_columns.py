@@ -15,6 +15,7 @@ import json
 from collections.abc import Mapping
 
 METRIC_COLUMNS: dict[str, str] = {
+    "scenario": "str",
     "sim_time_s": "float",
     "wall_time_s": "float",
     "real_time_factor": "float",
