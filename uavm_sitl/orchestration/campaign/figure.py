@@ -46,7 +46,7 @@ def draw_campaign(folder: Path) -> Path | None:
 
     spec = described["figure"]
     x, y, metrics = spec["x"], spec["y"], list(spec["metrics"])
-    fig, axes = plt.subplots(1, len(metrics), figsize=(5.2 * len(metrics), 4.4), squeeze=False)
+    fig, axes = plt.subplots(1, len(metrics), figsize=(4.8 * len(metrics), 4.2), squeeze=False)
     for ax, metric in zip(axes[0], metrics, strict=True):
         if x is None:
             _bars(ax, rows, metric)
@@ -60,7 +60,9 @@ def draw_campaign(folder: Path) -> Path | None:
     for row in rows:
         counts[row["status"]] += 1
     status = ", ".join(f"{n} {s}" for s, n in sorted(counts.items()))
-    fig.suptitle(f"campaign {described['name']}: {len(rows)} cases ({status}); {described.get('description', '')}"[:160], fontsize=10)
+    acted = sum(_pc_acted(r) for r in rows)
+    fig.suptitle(f"campaign {described['name']}: {len(rows)} cases ({status}; the PC acted in {acted}); "
+                 f"{described.get('description', '')}"[:200], fontsize=10)  # fmt: skip
     fig.tight_layout()
     path = folder / FIGURE_NAME
     fig.savefig(path, dpi=110)
@@ -108,11 +110,16 @@ def _map(fig: Any, ax: Any, rows: list[dict[str, Any]], x: str, y: str, metric: 
     if jj.size:
         ax.plot(jj, ii - 0.15, "o", ms=5, mfc="#ff4d4d", mec="k", mew=0.5, ls="", label="PC acted")
         ax.legend(loc="upper right", fontsize=7, framealpha=0.8)
-    ax.set_xticks(range(len(xs)), [f"{v:g}" for v in xs], rotation=45 if len(xs) > 6 else 0, fontsize=8)
-    ax.set_yticks(range(len(ys)), [f"{v:g}" for v in ys], fontsize=8)
+    ax.set_xticks(range(len(xs)), [_tick(v) for v in xs], rotation=45 if len(xs) > 6 else 0, fontsize=8)
+    ax.set_yticks(range(len(ys)), [_tick(v) for v in ys], fontsize=8)
     ax.set_xlabel(x)
     ax.set_ylabel(y)
     ax.set_title(metric, fontsize=9)
+
+
+def _tick(value: float) -> str:
+    """3 significant digits, never an exponent: 316, 3160, 100000."""
+    return np.format_float_positional(value, precision=3, unique=False, fractional=False, trim="-")
 
 
 def _hatch(j: int, i: int) -> Any:

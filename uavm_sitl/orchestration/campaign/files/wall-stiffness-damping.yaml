@@ -2,7 +2,8 @@
 # here the wall's stiffness runs from 10^2 to 10^5 N/m against its damping, the paper's gains
 # and ideal sensing (its assumption) kept. Claims to watch: the UAV is pushed back a bounded
 # distance and settles (max_uav_position_deviation_m, final_pitch_rad), the contact force
-# stays bounded (max_contact_force_N), and where the passivity controller has to act.
+# stays bounded (max_contact_force_N, how often it bounces: contact_onsets), and where the
+# passivity controller has to act (a dot in the maps).
 version: 1
 name: wall-stiffness-damping
 description: "Task 1 over wall stiffness 1e2..1e5 N/m x wall damping"
@@ -15,4 +16,4 @@ grid:
 figure:
   x: ENV_WALL_K
   y: ENV_WALL_D
-  metrics: [max_uav_position_deviation_m, max_contact_force_N, pc_z_active_steps]
+  metrics: [max_uav_position_deviation_m, max_contact_force_N, contact_onsets, final_pitch_rad]
