@@ -89,9 +89,9 @@ def _run(campaign: Any, cases: list[Any], version: str, out: Path, args: argpars
     bar = CampaignProgress(len(cases), len(cases) - len(todo), enabled=not args.no_progress and sys.stderr.isatty())
 
     def on_rows(batch: list[tuple[Any, dict[str, Any]]]) -> None:
-        rows = [_full_row(case, row, version) for case, row in batch if row.get("status") != "interrupted"]
-        table.append(rows)
-        for (case, _), row in zip(batch, rows, strict=False):
+        finished = [(case, _full_row(case, row, version)) for case, row in batch if row.get("status") != "interrupted"]
+        table.append([row for _, row in finished])
+        for case, row in finished:
             bar.finished(row, case.describe(varied))
         if not batch:
             bar.tick()

@@ -118,7 +118,10 @@ def _drain(ray: Any, task: Any, cases: list[Case], code_version: str, window: in
             on_rows([(in_flight.pop(ref), _result(ray, ref)) for ref in ready])
     except BaseException:
         for ref in in_flight:
-            ray.cancel(ref, force=True)
+            try:
+                ray.cancel(ref, force=True)
+            except Exception:  # Ctrl-C on a terminal may have stopped the local cluster's processes too
+                pass
         raise
 
 
