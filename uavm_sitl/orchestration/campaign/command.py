@@ -109,7 +109,7 @@ def _run(campaign: Any, cases: list[Any], version: str, out: Path, args: argpars
     statuses = [r["status"] for r in table.rows if (r["case_id"], r["code_version"]) in {(c.case_id, version) for c in cases}]
     counts = ", ".join(f"{statuses.count(s)} {s}" for s in ("ok", "diverged", "failed"))
     print(f"uavm-sitl campaign: {campaign.name}: {len(statuses)}/{len(cases)} cases ({counts}); "
-          f"{bar.done} run now in {bar.elapsed_s:.1f} s ({bar.rate_per_min:.1f} cases/min)")  # fmt: skip
+          f"{bar.done} run now in {bar.span_s:.1f} s ({bar.rate_per_min:.1f} cases/min)")  # fmt: skip
     print(f"wrote {out / 'results.csv'}, {out / 'results.parquet'}" + (f", {figure}" if figure else ""))
     if interrupted:
         print(f"uavm-sitl campaign: interrupted; the finished cases are kept: uavm-sitl campaign {args.file} --out {out} --resume",

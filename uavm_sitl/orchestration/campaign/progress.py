@@ -1,8 +1,8 @@
 """The campaign's progress: a rich bar on a terminal (cases done, failed, rate, ETA), else one line per case.
 
 Interface: :class:`CampaignProgress` ``(total, skipped, enabled)`` as a context manager;
-``started(info)`` once the cluster is up, ``finished(case, row, label)`` per case, ``tick()`` to
-refresh; ``rate_per_min`` and ``elapsed_s``. Lines go to stderr.
+``started(info)`` once the cluster is up, ``finished(row, label)`` per case, ``tick()`` to
+refresh; ``rate_per_min`` and ``span_s``. Lines go to stderr.
 """
 
 from __future__ import annotations
@@ -21,16 +21,18 @@ class CampaignProgress:
         self.total, self.skipped, self.enabled = total, skipped, enabled
         self.done = self.failed = self.diverged = 0
         self._start = time.monotonic()
+        self._last: float | None = None
         self._bar: Any = None
         self._task: Any = None
 
     @property
-    def elapsed_s(self) -> float:
-        return time.monotonic() - self._start
+    def span_s(self) -> float:
+        """Seconds from the cluster's start to the last case finished (the shutdown and the figure apart)."""
+        return (self._last or time.monotonic()) - self._start
 
     @property
     def rate_per_min(self) -> float:
-        return 60.0 * self.done / self.elapsed_s if self.done and self.elapsed_s > 0 else 0.0
+        return 60.0 * self.done / self.span_s if self.done and self.span_s > 0 else 0.0
 
     def _fields(self) -> dict[str, str]:
         remaining = self.total - self.skipped - self.done
@@ -65,6 +67,7 @@ class CampaignProgress:
 
     def finished(self, row: dict[str, Any], label: str) -> None:
         self.done += 1
+        self._last = time.monotonic()
         self.failed += row.get("status") == "failed"
         self.diverged += row.get("status") == "diverged"
         if self._bar is not None:
