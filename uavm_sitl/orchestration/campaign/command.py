@@ -74,7 +74,6 @@ def _import_pyarrow() -> None:
 
 
 def _run(campaign: Any, cases: list[Any], version: str, out: Path, args: argparse.Namespace) -> int:
-    from uavm_sitl.orchestration.campaign.figure import draw_campaign
     from uavm_sitl.orchestration.campaign.progress import CampaignProgress
     from uavm_sitl.orchestration.campaign.runner import run_on_ray
     from uavm_sitl.orchestration.campaign.table import ResultTable
@@ -105,7 +104,7 @@ def _run(campaign: Any, cases: list[Any], version: str, out: Path, args: argpars
                 interrupted = True
         else:
             print(f"uavm-sitl campaign: all {len(cases)} cases are in {out / 'results.csv'}", file=sys.stderr)
-    figure = draw_campaign(out)
+    figure = _figure(out)
     statuses = [r["status"] for r in table.rows if (r["case_id"], r["code_version"]) in {(c.case_id, version) for c in cases}]
     counts = ", ".join(f"{statuses.count(s)} {s}" for s in ("ok", "diverged", "failed"))
     print(f"uavm-sitl campaign: {campaign.name}: {len(statuses)}/{len(cases)} cases ({counts}); "
@@ -116,6 +115,17 @@ def _run(campaign: Any, cases: list[Any], version: str, out: Path, args: argpars
               file=sys.stderr)  # fmt: skip
         return 130
     return 0
+
+
+def _figure(out: Path) -> Path | None:
+    """campaign.png, or a warning: the table is the campaign's result, the figure a view of it."""
+    from uavm_sitl.orchestration.campaign.figure import draw_campaign
+
+    try:
+        return draw_campaign(out)
+    except Exception as exc:
+        print(f"uavm-sitl campaign: warning: no figure ({type(exc).__name__}: {exc}); `--report {out}` redraws it", file=sys.stderr)
+        return None
 
 
 def _full_row(case: Any, row: dict[str, Any], version: str) -> dict[str, Any]:

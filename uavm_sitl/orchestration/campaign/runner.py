@@ -10,7 +10,8 @@ flight and shuts Ray down; the rows already handed over are kept.
 
 A local cluster (no address) is private to the campaign: ``address="local"`` (never another
 cluster on this machine), ``num_cpus`` = ``--workers`` (default the machine's cores), no
-dashboard, its own temporary folder, removed afterwards.
+dashboard, its own temporary folder, removed afterwards; its workers run at the driver's
+priority (Ray's default niceness 15 lets any other job on the machine starve the cases).
 
 Interface: :func:`import_ray` (UavmError naming the extra when Ray is missing),
 :func:`run_on_ray` ``(cases, code_version, address, workers, on_rows, on_start) -> ClusterInfo``.
@@ -95,6 +96,7 @@ def _init(ray: Any, address: str | None, workers: int | None, temp_dir: str | No
         if address:
             ray.init(address=address, **options)
         else:
+            os.environ.setdefault("RAY_worker_niceness", "0")  # Ray's default 15 starves the cases on a busy machine
             ray.init(address="local", num_cpus=workers or os.cpu_count() or 1, object_store_memory=OBJECT_STORE_BYTES,
                      _temp_dir=temp_dir, **options)  # fmt: skip
     except (ConnectionError, ValueError, RuntimeError) as exc:
