@@ -9,6 +9,8 @@
     uavm-sitl router [--listen EP] [--zenoh-auth FILE [--sysid N ...]] [--write-config DIR]
     uavm-sitl report RECORDING --out DIR [--scenario NAME]   figures and metrics.json from a recording
     uavm-sitl fleet N [--env ENV] [--speed X] [--router [EP]] [--base-instance B]   N vehicles (docs/fleet.md)
+    uavm-sitl campaign FILE.yaml [--out DIR] [--address ADDR] [--workers N] [--resume] | --report DIR
+    uavm-sitl compile                                        compile the control step's kernels into numba's cache
 
 User errors (unknown scenario or parameter, invalid value, unwritable output)
 print one line and exit with code 2; no stack trace.
@@ -85,6 +87,9 @@ def _build_parser() -> argparse.ArgumentParser:
 
     recording_report.register(sub)
     fleet.register(sub)
+    from uavm_sitl.orchestration import campaign  # --- campaign (uavm_sitl/orchestration/campaign/) ---
+
+    campaign.register(sub)
     return parser
 
 
