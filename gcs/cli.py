@@ -12,6 +12,7 @@ defaults) and runs as ``args.run(args) -> exit code``:
 - :mod:`gcs.monitor` -- monitor (live terminal view of MAVLink and Zenoh)
 - :mod:`gcs.record` -- record (tlog + MCAP); ``report`` points to ``uavm-sitl report``
 - :mod:`gcs.recover` -- recover (an indexed MCAP from a recording cut short by ``kill -9``)
+- :mod:`gcs.view.command` -- view (the vehicle in 3D in the Rerun viewer, live or from an ``.rrd``)
 
 Exit codes: 0 done; 1 the vehicle failed what it was asked (a mission that did
 not finish, a set-point not reached in time); 2 a usage error, no vehicle within
@@ -35,7 +36,7 @@ from uavm_sitl.transport.zenoh_security import credentials_argument  # --zenoh-a
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 DEFAULT_TIMEOUT_S = 10.0
-COMMAND_MODULES = ("gcs.commands", "gcs.monitor", "gcs.record", "gcs.recover")
+COMMAND_MODULES = ("gcs.commands", "gcs.monitor", "gcs.record", "gcs.recover", "gcs.view.command")
 
 
 class _Parser(argparse.ArgumentParser):

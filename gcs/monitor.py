@@ -63,7 +63,6 @@ from gcs.errors import NoVehicle
 from gcs.monitor_state import (
     MonitorState,
     Snapshot,
-    ZenohBatch,
     batch_from_payload,
     snapshot_dict,
 )
@@ -206,8 +205,10 @@ class ZenohFeed:
     vehicle back (its publishers block on a subscriber that does not read).
     """
 
-    def __init__(self, *, enabled: bool = True, credentials: Any = None) -> None:
+    def __init__(self, *, enabled: bool = True, credentials: Any = None,
+                 reduce: Callable[[bytes, Kind], Any] = batch_from_payload) -> None:  # fmt: skip
         self.enabled = enabled
+        self._reduce = reduce  # one put's payload -> what drain returns (the live 3D view keeps every record)
         self._credentials = credentials  # --zenoh-auth (uavm_sitl.transport.zenoh_security.Credentials) or None
         self._lock = threading.Lock()  # guards everything below but the thread
         self._wake = threading.Event()
@@ -240,14 +241,14 @@ class ZenohFeed:
             self._want = wanted
         self._wake.set()
 
-    def drain(self) -> list[ZenohBatch]:
-        """The batches received since the last call, in order per key.
+    def drain(self) -> list[Any]:
+        """The batches (what ``reduce`` makes of each put) received since the last call, in order per key.
 
         None while a new want waits for its subscribers: the old session reconnects to
         a restarted vehicle by itself, and what it delivers until the new subscribers
         take over would join the new boot's stream to a later first sample as a gap.
         """
-        out: list[ZenohBatch] = []
+        out: list[Any] = []
         with self._lock:  # the worker swaps subscribers under it
             if self._installed != self._want:
                 return out
@@ -260,7 +261,7 @@ class ZenohFeed:
                     if zsample is None:
                         break
                     try:
-                        out.append(batch_from_payload(zsample.payload.to_bytes(), kind))
+                        out.append(self._reduce(zsample.payload.to_bytes(), kind))
                     except ProtocolError:
                         self.decode_errors += 1
         return out
