@@ -146,7 +146,7 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
     metrics = compute_metrics(scenario, result.series, result.wall_time_s)
     metrics["parameters_changed"] = params.changed()
     metrics["stopped_early"] = result.stopped
-    paths = write_outputs(out, scenario, result.series, metrics)
+    paths = write_outputs(out, scenario, result.series, metrics, wall_x=params["ENV_WALL_X"])
     print(json.dumps({k: metrics[k] for k in _SUMMARY_KEYS}, indent=2))
     for path in paths:
         print(f"wrote {path}")
@@ -263,6 +263,9 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     print(f"uavm-sitl demo: first contact at {contact:.3f} s, UAV pushed back {metrics['max_uav_position_deviation_m']:.3f} m,"
           f" PC active {metrics['pc_z_active_steps'] + metrics['pc_w_active_steps']} steps" if contact is not None
           else "uavm-sitl demo: no contact recorded")  # fmt: skip
+    rrd = run / "report" / "wall.rrd"
+    if rrd.is_file():
+        print(f"uavm-sitl demo: the 3D view: rerun {rrd}   (Foxglove/Lichtblick: open {run / 'flight.mcap'})")
     print(run)
     return 0
 
