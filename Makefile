@@ -23,8 +23,10 @@ demo: setup
 
 # Two workers (the machine's two cores), each taking whole test files: a file's shared vehicle
 # and its order stay on one worker. Simulation time keeps the tests deterministic either way.
+# Chromium (the browser test of uavm-gcs view) is installed first where it is missing and we are root.
 test: setup
 	$(BIN)/ruff check .
+	sh tools/ensure_chromium.sh
 	$(BIN)/python -m pytest -q -n 2 --dist loadfile
 
 # The long campaigns (pytest -m long): the 100,000-frame fuzz and the one-hour soak.

@@ -14,7 +14,8 @@ Interface
 - :func:`screenshot` ``(url, out, *, width, height, timeout_s, settle_s)`` -> PNG bytes (also
   written to ``out`` when given): loads ``url``, waits until the Rerun viewer's canvas is
   shown (the page's loading screen gone) and two captures ``settle_s`` wall seconds
-  apart are identical (the viewer has drawn what it has), then captures. UavmError
+  apart differ in at most :data:`SETTLED_FRACTION` of their pixels (the viewer has drawn what it
+  has; :func:`changed_fraction`), and returns the last. UavmError
   if that does not happen within ``timeout_s`` wall seconds (the page's own error text, if any).
 - :data:`CHROMIUM_FLAGS` -- the flags (headless as root, no network but the page's, software GL).
 """
@@ -24,6 +25,7 @@ from __future__ import annotations
 import base64
 import contextlib
 import fcntl
+import io
 import json
 import os
 import select
@@ -45,8 +47,11 @@ CHROMIUM_FLAGS = (
     "--disable-background-networking", "--disable-component-update", "--disable-sync",
     "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--mute-audio", "--hide-scrollbars",
 )  # fmt: skip
-DEFAULT_TIMEOUT_S = 120.0  # wall: the viewer's wasm compiles in software on a shared machine
+DEFAULT_TIMEOUT_S = 300.0  # wall: the viewer's wasm compiles and renders in software on a shared machine
 CAPTURE_PERIOD_S = 1.0
+#: Two captures differing in at most this fraction of their pixels show a viewer that has drawn its data
+#: (the time stamps and anti-aliased text flicker by a few hundred pixels).
+SETTLED_FRACTION = 0.002
 _READY_JS = "(() => { const c = document.getElementById('the_canvas_id'); return !!c && !c.classList.contains('hidden'); })()"
 _ERROR_JS = "(() => { const e = document.getElementById('center_text'); return e && e.classList.contains('visible') ? e.innerText : ''; })()"
 
@@ -152,12 +157,17 @@ def screenshot(url: str, out: Path | None = None, *, width: int = 1280, height: 
         browser.call("Page.navigate", {"url": url}, session)
         deadline = time.monotonic() + timeout_s
         previous: bytes | None = None
+        captures = 0
+        debug = Path(os.environ["UAVM_SCREENSHOT_DEBUG"]) if os.environ.get("UAVM_SCREENSHOT_DEBUG") else None
         while True:
             time.sleep(settle_s)  # the viewer renders on its own clock: captures are compared, not timed
             if _evaluate(browser, session, _READY_JS, max(1.0, deadline - time.monotonic())):
                 left = max(1.0, deadline - time.monotonic())  # software rendering under load: a capture can take long
                 png = base64.b64decode(browser.call("Page.captureScreenshot", {"format": "png"}, session, left)["data"])
-                if png == previous:
+                if debug:
+                    (debug / f"capture-{captures:03d}.png").write_bytes(png)
+                captures += 1
+                if previous is not None and changed_fraction(previous, png) <= SETTLED_FRACTION:
                     break
                 previous = png
             if time.monotonic() > deadline:
@@ -169,6 +179,21 @@ def screenshot(url: str, out: Path | None = None, *, width: int = 1280, height: 
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_bytes(png)
     return png
+
+
+def changed_fraction(a: bytes, b: bytes, box: tuple[int, int, int, int] | None = None) -> float:
+    """The fraction of pixels (in ``box``: left, top, right, bottom; default all) that differ between two PNGs."""
+    import numpy as np
+    from PIL import Image
+
+    def pixels(png: bytes) -> np.ndarray:
+        image = Image.open(io.BytesIO(png)).convert("RGB")
+        return np.asarray(image.crop(box) if box else image, dtype=np.int16)
+
+    x, y = pixels(a), pixels(b)
+    if x.shape != y.shape:
+        return 1.0
+    return float(np.mean(np.abs(x - y).max(axis=2) > 16))
 
 
 def _evaluate(browser: _DevTools, session: str, expression: str, timeout_s: float = 30.0) -> Any:

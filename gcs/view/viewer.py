@@ -29,16 +29,17 @@ from uavm_sitl.contracts.errors import UavmError
 
 DEFAULT_WEB_PORT = 9090  # Rerun's
 DEFAULT_GRPC_PORT = 9876  # Rerun's
-INSTALL_HINT = "pip install 'uavm-sitl[view]' (or: pip install 'rerun-sdk>=0.46,<0.47')"
 
 
 def import_rerun() -> Any:
-    """``rerun``, or UavmError saying what to install."""
+    """``rerun``, or UavmError saying what to install (the line of :func:`gcs.view.scene.import_rerun`)."""
+    from gcs.view.scene import ViewUnavailable
+    from gcs.view.scene import import_rerun as scene_import
+
     try:
-        import rerun
-    except ImportError:
-        raise UavmError(f"uavm-gcs view needs the Rerun SDK, which is not installed: {INSTALL_HINT}") from None
-    return rerun
+        return scene_import()
+    except ViewUnavailable as exc:
+        raise UavmError(str(exc)) from None
 
 
 def check_port_free(port: int, what: str) -> None:
