@@ -131,3 +131,94 @@ def _vehicle_run(sim_seconds: float) -> float:
     if result.returncode != 0 or match is None:
         raise RuntimeError(f"firmware-sim failed (exit {result.returncode}): {log.strip()[-500:]}")
     return float(match.group(1))
+
+
+def bench_vehicle_view(sim_seconds: float = 20.0, runs: int = 3) -> dict[str, Any]:
+    """The vehicle's real-time factor with ``uavm-gcs view --web`` attached against without it, and the records it lost.
+
+    Run pairs alternate: the vehicle alone (as :func:`bench_vehicle`: nobody subscribes to its Zenoh keys), then
+    the vehicle with the live view on its GCS link and Zenoh (the view serving the web viewer, no browser open:
+    what a headless machine runs; ``--zenoh-wait`` holds the vehicle's first step until the view subscribed, so
+    the view can account for every record from seq 0). The factor of each is the vehicle's own (simulation time
+    over the wall time of its loop); the ratio of the medians is the figure. ``view_records_lost`` adds the
+    records missing in the view's sequence numbers over every key and run, ``view_state_records`` the state
+    records it received against the steps the vehicle made.
+    """
+    alone: list[float] = []
+    viewed: list[float] = []
+    lost = 0
+    received = expected = 0
+    for _ in range(runs):
+        alone.append(_vehicle_run(sim_seconds))
+        factor, summary = _vehicle_run_viewed(sim_seconds)
+        viewed.append(factor)
+        lost += int(summary["zenoh_lost"])
+        received += int(summary["zenoh"]["state"]["received"])
+        expected += round(sim_seconds / 0.001)  # SIM_DT's default: one record per step
+    ratio = statistics.median(viewed) / statistics.median(alone)
+    return {"view_vehicle_real_time_factor": round(statistics.median(viewed), 2), "view_runs": viewed,
+            "view_alone_real_time_factor": round(statistics.median(alone), 2), "view_alone_runs": alone,
+            "view_ratio": round(ratio, 3), "view_records_lost": lost, "view_state_records": received,
+            "view_steps": expected, "view_sim_seconds": sim_seconds}  # fmt: skip
+
+
+def _vehicle_run_viewed(sim_seconds: float) -> tuple[float, dict[str, Any]]:
+    """One run of ``firmware-sim --speed max`` with ``uavm-gcs view --web 0`` attached: (its factor, the view's summary)."""
+    import json
+    import re
+    import signal
+    import socket
+    import subprocess
+    import sys
+    import tempfile
+
+    from uavm_sitl.transport.ports import free_layout
+
+    layout = free_layout()
+    with socket.socket() as probe:  # a free TCP port for the vehicle's Zenoh peer
+        probe.bind(("127.0.0.1", 0))
+        zenoh = f"tcp/127.0.0.1:{probe.getsockname()[1]}"
+    api = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # the API link's ground socket, as in _vehicle_run
+    api.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
+    api.bind(("127.0.0.1", layout.api_remote))
+    view_cmd = [sys.executable, "-m", "gcs.cli", "view", "--connect", f"udpin://127.0.0.1:{layout.gcs_port}",
+                "--zenoh", zenoh, "--web", "0", "--json", "--timeout", "120"]  # fmt: skip
+    vehicle_cmd = [sys.executable, "-m", "firmware_sim.io.node", *layout.args(), "--speed", "max",
+                   "--duration", str(sim_seconds), "--zenoh-listen", zenoh, "--zenoh-wait", "120"]  # fmt: skip
+    with tempfile.TemporaryFile(mode="w+") as view_err, tempfile.TemporaryFile(mode="w+") as err:
+        view = subprocess.Popen(view_cmd, stdout=subprocess.PIPE, stderr=view_err, text=True)
+        try:
+            _wait_for_line(view_err, "waiting for the vehicle", view)
+            result = subprocess.run(vehicle_cmd, stdout=subprocess.DEVNULL, stderr=err, timeout=600, check=False)
+            time.sleep(1.0)  # wall: the vehicle's last put crosses the loopback before the view is told to stop
+            view.send_signal(signal.SIGINT)
+            out, _ = view.communicate(timeout=60)
+        finally:
+            api.close()
+            if view.poll() is None:
+                view.kill()
+                view.wait()
+        err.seek(0)
+        log = err.read()
+        view_err.seek(0)
+        view_log = view_err.read()
+    match = re.search(r"real-time factor ([0-9.]+)", log)
+    if result.returncode != 0 or match is None:
+        raise RuntimeError(f"firmware-sim failed (exit {result.returncode}): {log.strip()[-500:]}")
+    if view.returncode != 0 or not out.strip():
+        raise RuntimeError(f"uavm-gcs view failed (exit {view.returncode}): {view_log.strip()[-500:]}")
+    return float(match.group(1)), json.loads(out.strip().splitlines()[-1])
+
+
+def _wait_for_line(log: Any, text: str, process: Any, wall_s: float = 120.0) -> None:
+    """Until ``text`` is in the file ``log`` (a process's stderr); RuntimeError if it exits or ``wall_s`` passes."""
+    deadline = time.monotonic() + wall_s
+    while time.monotonic() < deadline:
+        log.seek(0)
+        if text in log.read():
+            return
+        if process.poll() is not None:
+            break
+        time.sleep(0.05)  # wall: polling another process's start-up
+    log.seek(0)
+    raise RuntimeError(f"uavm-gcs view did not start: {log.read().strip()[-500:]}")

@@ -3,7 +3,7 @@
     uavm-sitl model                         the shipped URDF: path, mass, CoM, joint limits
     uavm-sitl params [--json]               the parameter registry: units, bounds, what a change in flight rebuilds
     uavm-sitl scenario NAME [--out DIR] [--duration S] [--set KEY=VALUE ...]
-    uavm-sitl bench [--json] [--steps N] [--vehicle [--vehicle-seconds S] [--vehicle-runs N]]
+    uavm-sitl bench [--json] [--steps N] [--vehicle] [--vehicle-view] [--vehicle-seconds S] [--vehicle-runs N]
     uavm-sitl demo [--speed X|max] [--sensed]
     uavm-sitl soak [--sim-s S] [--seed N] [--env ENV] [--out DIR] [--window-s S] [--json FILE]
     uavm-sitl router [--listen EP] [--zenoh-auth FILE [--sysid N ...]] [--write-config DIR]
@@ -55,6 +55,9 @@ def _build_parser() -> argparse.ArgumentParser:
     p_bench.add_argument("--vehicle", action="store_true", help="also time firmware-sim --speed max (MAVLink + Zenoh)")
     p_bench.add_argument("--vehicle-seconds", type=float, default=20.0, help="simulated seconds per vehicle run (default 20)")
     p_bench.add_argument("--vehicle-runs", type=int, default=3, help="vehicle runs; the median is reported (default 3)")
+    p_bench.add_argument("--vehicle-view", action="store_true",
+                         help="also time the vehicle with uavm-gcs view --web attached against without (and count the "
+                         "Zenoh records the view lost); --vehicle-seconds and --vehicle-runs apply")  # fmt: skip
     p_demo = sub.add_parser("demo", help="fly the wall task end to end: vehicle, mission, recording, report in runs/")
     p_demo.add_argument("--speed", default="max", help="the vehicle's simulation speed (default max)")
     p_demo.add_argument("--sensed", action="store_true",
@@ -227,15 +230,18 @@ class _progress:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from uavm_sitl.orchestration.bench import bench_core, bench_vehicle
+    from uavm_sitl.orchestration.bench import bench_core, bench_vehicle, bench_vehicle_view
 
     if args.steps < 100 or args.repeats < 1:
         raise UavmError("--steps must be >= 100 and --repeats >= 1")
-    if args.vehicle and not (math.isfinite(args.vehicle_seconds) and args.vehicle_seconds >= 1 and args.vehicle_runs >= 1):
+    vehicle = args.vehicle or args.vehicle_view
+    if vehicle and not (math.isfinite(args.vehicle_seconds) and args.vehicle_seconds >= 1 and args.vehicle_runs >= 1):
         raise UavmError("--vehicle-seconds must be >= 1 and --vehicle-runs >= 1")
     result = bench_core(steps=args.steps, repeats=args.repeats)
     if args.vehicle:
         result |= bench_vehicle(args.vehicle_seconds, args.vehicle_runs)
+    if args.vehicle_view:
+        result |= bench_vehicle_view(args.vehicle_seconds, args.vehicle_runs)
     if args.json:
         print(json.dumps(result, indent=2))
     else:
@@ -249,6 +255,13 @@ def _cmd_bench(args: argparse.Namespace) -> int:
             runs = ", ".join(f"{f:.2f}" for f in result["vehicle_runs"])
             print(f"firmware-sim --speed max (MAVLink + Zenoh): real-time factor {result['vehicle_real_time_factor']:.1f}"
                   f"  (median of {runs})")
+        if args.vehicle_view:
+            viewed = ", ".join(f"{f:.2f}" for f in result["view_runs"])
+            alone = ", ".join(f"{f:.2f}" for f in result["view_alone_runs"])
+            print(f"with uavm-gcs view --web attached: real-time factor {result['view_vehicle_real_time_factor']:.1f}"
+                  f" (runs {viewed}) against {result['view_alone_real_time_factor']:.1f} alone (runs {alone}):"
+                  f" {result['view_ratio']:.2f} of it; Zenoh records lost by the view {result['view_records_lost']},"
+                  f" state records {result['view_state_records']} of {result['view_steps']} steps")  # fmt: skip
     return 0
 
 
