@@ -32,6 +32,7 @@ ROOT = Path(__file__).resolve().parents[2]
 WALL_SAFETY_S = 420.0  # wall: the view, then Chromium compiling and rendering the viewer in software under load
 #: The middle of the 3D view (fractions of the screenshot: left, top, right, bottom), where the robot is drawn.
 ROBOT_BOX = (0.22, 0.35, 0.38, 0.65)
+SIZE = "960x540"  # fewer pixels for the software renderer than the default 1280x720
 MIN_CHANGED = 0.02  # of the box's pixels: the robot covers far more; flicker far less (SETTLED_FRACTION)
 
 
@@ -84,15 +85,15 @@ def test_the_web_viewer_shows_the_live_vehicle_in_a_browser(vehicle: testing.Run
     empty, live = tmp_path / "empty.png", tmp_path / "live.png"
     rrd = tmp_path / "static.rrd"
     _static_scene_rrd(rrd)
-    done = _view(str(rrd), "--web", "0", "--screenshot", str(empty))
+    done = _view(str(rrd), "--web", "0", "--screenshot", str(empty), "--size", SIZE)
     assert done.returncode == 0, done.stderr
-    done, summary = _live(vehicle, "--web", "0", "--duration", "1", "--screenshot", str(live))
+    done, summary = _live(vehicle, "--web", "0", "--duration", "1", "--screenshot", str(live), "--size", SIZE)
     assert "web viewer at http://127.0.0.1:" in done.stderr
     assert summary["poses_drawn"] > 0 and summary["zenoh"]["state"]["received"] > 0
     from PIL import Image
 
     size = Image.open(live).size
-    assert size == (1280, 720) == Image.open(empty).size
+    assert size == (960, 540) == Image.open(empty).size
     changed = changed_fraction(empty.read_bytes(), live.read_bytes(), _box(size))
     assert changed > MIN_CHANGED, f"the robot's region differs in {changed:.1%} of its pixels from the static scene"
 
