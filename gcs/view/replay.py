@@ -187,8 +187,8 @@ def _environment(replay: Replay, tool: Array, force: Array) -> None:
     pushing = force[touching]
     along_x = bool(np.all(np.abs(pushing[:, 1:]) <= 1e-6 * np.maximum(np.abs(pushing[:, :1]), 1.0)))
     if along_x:
-        first = int(np.flatnonzero(touching)[0])
-        replay.environment, replay.wall_x = "wall", float(tool[max(first - 1, 0), 0])
+        first = int(np.flatnonzero(touching)[0])  # the wall lies between the tool's x before and at the first contact
+        replay.environment, replay.wall_x = "wall", float(0.5 * (tool[max(first - 1, 0), 0] + tool[first, 0]))
     else:
         replay.environment, replay.spring_anchor = "springs", (float(tool[0, 0]), float(tool[0, 1]), float(tool[0, 2]))
 
@@ -237,12 +237,13 @@ def read_replay(recording: Recording) -> Replay:
 def recording_rrd(mcap: Path, rrd: Path) -> ReplayReport:
     """Write ``rrd`` from the recording ``mcap``; UavmError if it is no MCAP file, ViewUnavailable without Rerun."""
     from gcs.view.scene import Scene, blueprint, import_rerun, pose_rows
-    from gcs.view.series import ROOT, SERIES_VIEWS, log_series_columns
+    from gcs.view.series import ROOT, log_series_columns, views_for
 
     rr = import_rerun()
     replay = read_replay(read_recording(mcap))
     rec = rr.RecordingStream("uavm-gcs")
-    rec.save(rrd, default_blueprint=blueprint(SERIES_VIEWS))
+    start = None if replay.r_f is None or not len(replay.r_f) else tuple(float(c) for c in replay.r_f[0])
+    rec.save(rrd, default_blueprint=blueprint(views_for(replay.series), look_at=start))
     poses = 0
     try:
         scene = Scene.from_description(replay.environment, wall_x=replay.wall_x, spring_anchor_g=replay.spring_anchor)

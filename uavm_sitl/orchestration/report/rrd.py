@@ -30,12 +30,16 @@ def _xyz(series: dict[str, Array], prefix: str, suffix: str = "_m") -> Array | N
 
 
 def wall_position(series: dict[str, Array], default: float) -> float:
-    """The wall's x in the series' {g}: the tool's x at the first contact (penetration 0), else ``default``."""
+    """The wall's x in the series' {g} (a recording's report has its own origin): between the tool's x in the
+    last step before the first contact and in that step (to within one step's travel), else ``default``."""
     force_x, ee_x = series.get("force_x_N"), series.get("ee_world_x_m")
     if force_x is None or ee_x is None:
         return default
     touching = np.flatnonzero(force_x < 0.0)
-    return float(ee_x[touching[0] - 1]) if touching.size and touching[0] > 0 else default
+    if not touching.size or touching[0] == 0:
+        return default
+    k = int(touching[0])
+    return float(0.5 * (ee_x[k - 1] + ee_x[k]))
 
 
 def rrd_series(scenario: Scenario, series: dict[str, Array]) -> dict[str, Array]:
@@ -73,18 +77,23 @@ def rrd_series(scenario: Scenario, series: dict[str, Array]) -> dict[str, Array]
 
 
 def write_rrd(path: Path, scenario: Scenario, series: dict[str, Array], wall_x: float | None = None) -> Path:
-    """Write the run's ``.rrd`` at ``path``; ViewUnavailable (with the install line) without the Rerun SDK."""
+    """Write the run's ``.rrd`` at ``path``; ViewUnavailable (with the install line) without the Rerun SDK.
+
+    ``wall_x``: the wall's x (m, {g}) the run flew with; None: told by the first contact (a recording's report).
+    """
     from gcs.view.scene import Scene, blueprint, import_rerun, pose_rows
-    from gcs.view.series import SERIES_VIEWS, log_series_columns
+    from gcs.view.series import log_series_columns, views_for
 
     rr = import_rerun()
     t = series["t_s"]
     rows = pose_rows(t)
-    scene = Scene.from_description(scenario.environment)
+    scene = Scene.from_description(scenario.environment, ground=False)  # free space: a scenario, a report's own origin
     if scenario.environment == "wall":
-        scene.wall_x = wall_position(series, scene.wall_x if wall_x is None else float(wall_x))
+        scene.wall_x = wall_position(series, scene.wall_x) if wall_x is None else float(wall_x)
     rec = rr.RecordingStream("uavm-sitl")
-    rec.save(path, default_blueprint=blueprint(SERIES_VIEWS))
+    start = (float(series["uav_x_m"][0]), float(series["uav_y_m"][0]), float(series["uav_z_m"][0])) if t.size else None
+    plotted = rrd_series(scenario, series)
+    rec.save(path, default_blueprint=blueprint(views_for(plotted), look_at=start))
     try:
         scene.log_static(rec)
         r_f = _xyz(series, "uav_")[rows]
@@ -100,7 +109,7 @@ def write_rrd(path: Path, scenario: Scenario, series: dict[str, Array], wall_x: 
             uav_setpoint_g=None if uav_sp is None else uav_sp[rows],
             r_f_estimate=None if estimate is None else estimate[rows],
         )  # fmt: skip
-        log_series_columns(rec, t, rrd_series(scenario, series))
+        log_series_columns(rec, t, plotted)
     finally:
         rec.flush()
         rec.disconnect()
