@@ -186,11 +186,9 @@ def _show_live(rec: Any, args: argparse.Namespace, url: str | None) -> dict[str,
     from gcs.endpoints import parse_connect
     from gcs.monitor import MavlinkFeed, ZenohFeed
     from gcs.view.live import LiveView, reduce_put
-    from gcs.view.scene import Scene, blueprint
-    from gcs.view.series import SERIES_VIEWS
+    from gcs.view.scene import Scene
 
-    scene = Scene.from_description(args.env, wall_x=args.wall_x)
-    rec.send_blueprint(blueprint(SERIES_VIEWS))
+    scene = Scene.from_description(args.env, wall_x=args.wall_x)  # the layout follows the data (LiveView)
     scene.log_static(rec)
     endpoint = parse_connect(args.connect)
     with MavlinkFeed(endpoint) as mavlink, ZenohFeed(enabled=not args.no_zenoh, credentials=args.zenoh_auth,

@@ -22,6 +22,8 @@ Interface
   timeout_s, stop)`` until ``duration_s`` of simulation time since the first sample (None: until
   ``stop`` is set or Ctrl-C), :meth:`~LiveView.summary` (counters: poses drawn, records per Zenoh
   key received and lost).
+- The layout (:func:`gcs.view.scene.blueprint`) shows the panels of the series received so far (an ideal-sensing
+  vehicle has no estimate panel, a MAVLink-only view no energy panel), the camera on the vehicle's first pose.
 - :data:`SERIES_PERIOD_S`; the display rate's default and range are the command's
   (:data:`gcs.view.command.DEFAULT_RATE_HZ`).
 """
@@ -39,7 +41,8 @@ from gcs.endpoints import vehicle_zenoh_endpoint
 from gcs.errors import NoVehicle
 from gcs.view.columns import KeyCounter, records, series_columns
 from gcs.view.mavlink_pose import MavlinkPose
-from gcs.view.series import log_series_columns
+from gcs.view.scene import blueprint
+from gcs.view.series import log_series_columns, views_for
 from uavm_sitl.contracts.protocol.zenoh_schema import Kind
 
 SERIES_PERIOD_S = 0.2  # wall s between two batches of the time series
@@ -66,8 +69,8 @@ class _Series:
         for t, values in rows:
             self.add(np.array([t]), {name: np.array([v]) for name, v in values.items()})
 
-    def flush(self, rec: Any) -> int:
-        """Send every chunk, those with the same names together; the number of values sent."""
+    def flush(self, rec: Any, names_seen: set[str]) -> int:
+        """Send every chunk, those with the same names together (added to ``names_seen``); the number of values sent."""
         chunks, self._chunks = self._chunks, []
         sent = 0
         while chunks:
@@ -77,6 +80,7 @@ class _Series:
             t = np.concatenate([c[0] for c in same])
             columns = {name: np.concatenate([c[1][name] for c in same]) for name in names}
             log_series_columns(rec, t, columns)
+            names_seen.update(columns)
             sent += t.size * len(columns)
         return sent
 
@@ -106,6 +110,9 @@ class LiveView:
         self._first_t: float | None = None
         self._zenoh_status: tuple[str, str | None, str | None] | None = None
         self._next_series = 0.0
+        self._names: set[str] = set()  # the series sent so far: their panels are shown
+        self._layout: tuple[tuple[tuple[str, str], ...], tuple[float, float, float] | None] | None = None
+        self._look_at: tuple[float, float, float] | None = None  # m, {g}: the first pose, where the camera looks
 
     # --- input ----------------------------------------------------------------------------
     def _on_mavlink(self, msg: Any) -> None:
@@ -166,6 +173,17 @@ class LiveView:
             return
         self._logged_t = t
         self.poses_logged += 1
+        if self._look_at is None:
+            r = self._state["truth"]["r_f"] if self._zenoh_delivers(wall_s) else self.pose.r_f
+            self._look_at = (float(r[0]), float(r[1]), float(r[2]))
+
+    def _send_layout(self) -> None:
+        """The layout (:func:`gcs.view.scene.blueprint`): the panels of the series sent so far, the camera on the
+        vehicle's first pose; sent again only when that changes."""
+        layout = (views_for(self._names), self._look_at)
+        if layout != self._layout:
+            self._layout = layout
+            self.rec.send_blueprint(blueprint(*layout))
 
     def tick(self, wall_s: float) -> None:
         """One display tick: Zenoh drained, the newest pose logged, the series batch sent when due."""
@@ -177,8 +195,9 @@ class LiveView:
             self._series.add_rows(rows)  # the MAVLink series only where Zenoh's (every step) are missing
         self._log_pose(wall_s)
         if wall_s >= self._next_series:
-            self.series_values += self._series.flush(self.rec)
+            self.series_values += self._series.flush(self.rec, self._names)
             self._next_series = wall_s + SERIES_PERIOD_S
+        self._send_layout()
 
     def sim_now(self) -> float | None:
         """The newest simulation time (s) seen on either input."""
@@ -217,7 +236,14 @@ class LiveView:
         now = time.monotonic()
         self._drain_zenoh(now)
         self._log_pose(now)
-        self.series_values += self._series.flush(self.rec)
+        self.series_values += self._series.flush(self.rec, self._names)
+        self._send_layout()
+        state, endpoint, _ = self.zenoh.status
+        if self._zenoh_status is None and state in ("waiting", "connecting") and self.pose.sysid is not None:
+            # a view shorter than one connection attempt: it still says what it showed
+            where = vehicle_zenoh_endpoint(self.pose.sysid, self.zenoh_override) if endpoint is None else endpoint
+            self.notice(f"no Zenoh at {where} (no answer yet): the MAVLink-only view (pose at 30-50 Hz, joints at 10 Hz "
+                        "of simulation time)")  # fmt: skip
 
     def summary(self) -> dict[str, Any]:
         """What the view received and drew (JSON-ready)."""
@@ -230,4 +256,5 @@ class LiveView:
             "poses_drawn": self.poses_logged, "display_ticks": self.ticks, "series_values": self.series_values,
             "mavlink_messages": self.mavlink_messages, "zenoh": zenoh,
             "zenoh_lost": sum(c.lost for c in self.counters.values()), "vehicle_restarts": self.restarts,
+            "series": sorted(self._names), "look_at": self._look_at,
         }  # fmt: skip

@@ -6,10 +6,10 @@ what it received (records per Zenoh key, lost records, poses drawn). The browser
 (``tools/ensure_chromium.sh``, run by ``make test``, installs it on a fresh machine as root); without
 it the browser test fails saying so, it never passes silently.
 
-What a screenshot must show: the robot. The reference is the same viewer, same layout, same
-environment without the robot (the static scene alone, from an ``.rrd``: that is also the test of
-``uavm-gcs view FILE.rrd --web``); the live screenshot must differ from it in the middle of the 3D
-view, where the robot hovers. Waits are bounded by the view's own ``--duration`` (simulation
+What a screenshot must show: the robot. The reference is the same viewer with the live view's layout
+(its panels, its camera on the vehicle's first pose) and environment, without the robot (the static
+scene alone, from an ``.rrd``: that is also the test of ``uavm-gcs view FILE.rrd --web``); the live
+screenshot must differ from it in the middle of the 3D view, where the camera looks at the robot. Waits are bounded by the view's own ``--duration`` (simulation
 time) and a wall-clock safety net.
 """
 
@@ -54,16 +54,16 @@ def _live(vehicle: testing.RunningVehicle, *args: str) -> tuple[subprocess.Compl
     return done, json.loads(done.stdout)
 
 
-def _static_scene_rrd(path: Path) -> None:
-    """The viewer's layout and the wall scene without the robot's pose: what the view shows before a vehicle."""
+def _static_scene_rrd(path: Path, summary: dict) -> None:
+    """The live view's layout (its panels, its camera) and the wall scene without the robot's pose."""
     import rerun as rr
 
     from gcs.view.scene import Scene, blueprint
-    from gcs.view.series import SERIES_VIEWS
+    from gcs.view.series import views_for
 
     rec = rr.RecordingStream("uavm-sitl")
     rec.save(path)
-    rec.send_blueprint(blueprint(SERIES_VIEWS))
+    rec.send_blueprint(blueprint(views_for(summary["series"]), look_at=summary["look_at"]))
     Scene.from_description("wall").log_static(rec)
     rec.flush()
 
@@ -83,13 +83,13 @@ def test_the_web_viewer_shows_the_live_vehicle_in_a_browser(vehicle: testing.Run
     except UavmError as exc:
         pytest.fail(f"{exc} (tools/ensure_chromium.sh installs it as root; make test runs it)")
     empty, live = tmp_path / "empty.png", tmp_path / "live.png"
-    rrd = tmp_path / "static.rrd"
-    _static_scene_rrd(rrd)
-    done = _view(str(rrd), "--web", "0", "--screenshot", str(empty), "--size", SIZE)
-    assert done.returncode == 0, done.stderr
     done, summary = _live(vehicle, "--web", "0", "--duration", "1", "--screenshot", str(live), "--size", SIZE)
     assert "web viewer at http://127.0.0.1:" in done.stderr
     assert summary["poses_drawn"] > 0 and summary["zenoh"]["state"]["received"] > 0
+    rrd = tmp_path / "static.rrd"
+    _static_scene_rrd(rrd, summary)
+    done = _view(str(rrd), "--web", "0", "--screenshot", str(empty), "--size", SIZE)
+    assert done.returncode == 0, done.stderr
     from PIL import Image
 
     size = Image.open(live).size
