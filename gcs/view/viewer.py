@@ -60,10 +60,13 @@ def free_port() -> int:
 
 
 def serve_web(rec: Any, web_port: int, grpc_port: int | None, memory_limit: str) -> str:
-    """Serve ``rec`` to web viewers: its gRPC server, the viewer's files on ``web_port`` (0: a free one); the URL."""
+    """Serve ``rec`` to web viewers: its gRPC server, the viewer's files on ``web_port`` (0: a free one, and a free
+    gRPC port unless ``grpc_port`` is given); the URL."""
     rr = import_rerun()
     if web_port == 0:
         web_port = free_port()
+        if grpc_port is None:
+            grpc_port = 0  # a free one too (not Rerun's default and its warning when that is taken)
     check_port_free(web_port, "--web")
     if grpc_port:
         check_port_free(grpc_port, "--grpc-port")
