@@ -256,5 +256,5 @@ class LiveView:
             "poses_drawn": self.poses_logged, "display_ticks": self.ticks, "series_values": self.series_values,
             "mavlink_messages": self.mavlink_messages, "zenoh": zenoh,
             "zenoh_lost": sum(c.lost for c in self.counters.values()), "vehicle_restarts": self.restarts,
-            "series": sorted(self._names), "look_at": self._look_at,
+            "series": sorted(self._names), "look_at": self._look_at, "cpu_s": round(time.process_time(), 2),
         }  # fmt: skip
