@@ -201,6 +201,7 @@ def test_real_commands(venv: Venv) -> None:
     (venv.cwd / "flight.mcap").write_bytes(b"")  # without the view extra the 3D view says what to install, first
     no_view = "uavm-gcs: error: the 3D view needs the Rerun SDK: pip install 'uavm-sitl[view]'"
     assert _one_line_error(venv.run("uavm-gcs", "rrd", "flight.mcap")) == no_view
+    assert _one_line_error(venv.run("uavm-gcs", "view", "--web", "0", *nothing)) == no_view  # before any vehicle
 
     from uavm_sitl.transport.ports import free_layout
 

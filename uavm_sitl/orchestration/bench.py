@@ -142,16 +142,19 @@ def bench_vehicle_view(sim_seconds: float = 20.0, runs: int = 3) -> dict[str, An
     the view can account for every record from seq 0). The factor of each is the vehicle's own (simulation time
     over the wall time of its loop); the ratio of the medians is the figure. ``view_records_lost`` adds the
     records missing in the view's sequence numbers over every key and run, ``view_state_records`` the state
-    records it received against the steps the vehicle made.
+    records it received against the steps the vehicle made, ``view_cpu_s`` the view process's CPU seconds
+    per run (all its threads: Rerun's and Zenoh's too; start-up included).
     """
     alone: list[float] = []
     viewed: list[float] = []
     lost = 0
     received = expected = 0
+    cpu: list[float] = []
     for _ in range(runs):
         alone.append(_vehicle_run(sim_seconds))
         factor, summary = _vehicle_run_viewed(sim_seconds)
         viewed.append(factor)
+        cpu.append(float(summary["cpu_s"]))
         lost += int(summary["zenoh_lost"])
         received += int(summary["zenoh"]["state"]["received"])
         expected += round(sim_seconds / 0.001)  # SIM_DT's default: one record per step
@@ -159,7 +162,7 @@ def bench_vehicle_view(sim_seconds: float = 20.0, runs: int = 3) -> dict[str, An
     return {"view_vehicle_real_time_factor": round(statistics.median(viewed), 2), "view_runs": viewed,
             "view_alone_real_time_factor": round(statistics.median(alone), 2), "view_alone_runs": alone,
             "view_ratio": round(ratio, 3), "view_records_lost": lost, "view_state_records": received,
-            "view_steps": expected, "view_sim_seconds": sim_seconds}  # fmt: skip
+            "view_steps": expected, "view_cpu_s": cpu, "view_sim_seconds": sim_seconds}  # fmt: skip
 
 
 def _vehicle_run_viewed(sim_seconds: float) -> tuple[float, dict[str, Any]]:
