@@ -133,7 +133,7 @@ def _vehicle_run(sim_seconds: float) -> float:
     return float(match.group(1))
 
 
-def bench_vehicle_view(sim_seconds: float = 20.0, runs: int = 3) -> dict[str, Any]:
+def bench_vehicle_view(sim_seconds: float = 20.0, runs: int = 3, rate_hz: float = 30.0) -> dict[str, Any]:
     """The vehicle's real-time factor with ``uavm-gcs view --web`` attached against without it, and the records it lost.
 
     Run pairs alternate: the vehicle alone (as :func:`bench_vehicle`: nobody subscribes to its Zenoh keys), then
@@ -152,7 +152,7 @@ def bench_vehicle_view(sim_seconds: float = 20.0, runs: int = 3) -> dict[str, An
     cpu: list[float] = []
     for _ in range(runs):
         alone.append(_vehicle_run(sim_seconds))
-        factor, summary = _vehicle_run_viewed(sim_seconds)
+        factor, summary = _vehicle_run_viewed(sim_seconds, rate_hz)
         viewed.append(factor)
         cpu.append(float(summary["cpu_s"]))
         lost += int(summary["zenoh_lost"])
@@ -162,11 +162,12 @@ def bench_vehicle_view(sim_seconds: float = 20.0, runs: int = 3) -> dict[str, An
     return {"view_vehicle_real_time_factor": round(statistics.median(viewed), 2), "view_runs": viewed,
             "view_alone_real_time_factor": round(statistics.median(alone), 2), "view_alone_runs": alone,
             "view_ratio": round(ratio, 3), "view_records_lost": lost, "view_state_records": received,
-            "view_steps": expected, "view_cpu_s": cpu, "view_sim_seconds": sim_seconds}  # fmt: skip
+            "view_steps": expected, "view_cpu_s": cpu, "view_rate_hz": rate_hz,
+            "view_sim_seconds": sim_seconds}  # fmt: skip
 
 
-def _vehicle_run_viewed(sim_seconds: float) -> tuple[float, dict[str, Any]]:
-    """One run of ``firmware-sim --speed max`` with ``uavm-gcs view --web 0`` attached: (its factor, the view's summary)."""
+def _vehicle_run_viewed(sim_seconds: float, rate_hz: float) -> tuple[float, dict[str, Any]]:
+    """One run of ``firmware-sim --speed max`` with ``uavm-gcs view --web 0 --rate HZ`` attached: (its factor, the view's summary)."""
     import json
     import re
     import signal
@@ -185,7 +186,7 @@ def _vehicle_run_viewed(sim_seconds: float) -> tuple[float, dict[str, Any]]:
     api.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
     api.bind(("127.0.0.1", layout.api_remote))
     view_cmd = [sys.executable, "-m", "gcs.cli", "view", "--connect", f"udpin://127.0.0.1:{layout.gcs_port}",
-                "--zenoh", zenoh, "--web", "0", "--json", "--timeout", "120"]  # fmt: skip
+                "--zenoh", zenoh, "--web", "0", "--json", "--timeout", "120", "--rate", str(rate_hz)]  # fmt: skip
     vehicle_cmd = [sys.executable, "-m", "firmware_sim.io.node", *layout.args(), "--speed", "max",
                    "--duration", str(sim_seconds), "--zenoh-listen", zenoh, "--zenoh-wait", "120"]  # fmt: skip
     with tempfile.TemporaryFile(mode="w+") as view_err, tempfile.TemporaryFile(mode="w+") as err:

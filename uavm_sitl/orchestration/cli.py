@@ -58,6 +58,8 @@ def _build_parser() -> argparse.ArgumentParser:
     p_bench.add_argument("--vehicle-view", action="store_true",
                          help="also time the vehicle with uavm-gcs view --web attached against without (and count the "
                          "Zenoh records the view lost); --vehicle-seconds and --vehicle-runs apply")  # fmt: skip
+    p_bench.add_argument("--view-rate", type=float, default=30.0, metavar="HZ",
+                         help="the view's display rate in --vehicle-view (default 30, as uavm-gcs view)")
     p_demo = sub.add_parser("demo", help="fly the wall task end to end: vehicle, mission, recording, report in runs/")
     p_demo.add_argument("--speed", default="max", help="the vehicle's simulation speed (default max)")
     p_demo.add_argument("--sensed", action="store_true",
@@ -237,11 +239,13 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     vehicle = args.vehicle or args.vehicle_view
     if vehicle and not (math.isfinite(args.vehicle_seconds) and args.vehicle_seconds >= 1 and args.vehicle_runs >= 1):
         raise UavmError("--vehicle-seconds must be >= 1 and --vehicle-runs >= 1")
+    if not 1.0 <= args.view_rate <= 60.0:
+        raise UavmError(f"--view-rate must be 1..60 Hz, got {args.view_rate}")
     result = bench_core(steps=args.steps, repeats=args.repeats)
     if args.vehicle:
         result |= bench_vehicle(args.vehicle_seconds, args.vehicle_runs)
     if args.vehicle_view:
-        result |= bench_vehicle_view(args.vehicle_seconds, args.vehicle_runs)
+        result |= bench_vehicle_view(args.vehicle_seconds, args.vehicle_runs, args.view_rate)
     if args.json:
         print(json.dumps(result, indent=2))
     else:
