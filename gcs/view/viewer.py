@@ -10,7 +10,7 @@ Interface
   server in this process (it keeps up to ``memory_limit`` of data for viewers that
   connect late: a browser opened later still gets the whole flight) and the web viewer's
   files on ``web_port``, connected to it. Both bind every interface (Rerun's choice):
-  on a remote machine forward both ports (docs/view-live.md).
+  on a remote machine forward both ports (docs/view.md, "Live").
 - :func:`spawn_native` ``(rec, memory_limit)`` -- the native viewer (``rerun`` of the
   rerun-sdk wheel) in its own process, the recording streamed to it; UavmError where
   there is no display (Linux without $DISPLAY or $WAYLAND_DISPLAY): use ``--web``.
