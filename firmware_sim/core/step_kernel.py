@@ -157,10 +157,19 @@ def ideal_step(
 
 @kernel
 def advance(v: Array, a: Array, dt: float, v_next: Array, dq: Array) -> bool:
-    """Semi-implicit Euler: v_next = v + a dT and the tangent step dq = v_next dT; False if a is not finite."""
+    """Semi-implicit Euler: v_next = v + a dT and the tangent step dq = v_next dT; False if either is not finite."""
     finite = True
     for i in range(v.shape[0]):
-        finite = finite and np.isfinite(a[i])
         v_next[i] = v[i] + a[i] * dt
         dq[i] = v_next[i] * dt
+        finite = finite and np.isfinite(v_next[i]) and np.isfinite(dq[i])
     return finite
+
+
+@kernel
+def all_finite(x: Array) -> bool:
+    """Every entry of ``x`` is finite (the integrated q: a huge finite twist can still give a NaN quaternion)."""
+    for value in x:  # noqa: SIM110 (a loop compiles; a generator inside all() does not in numba)
+        if not np.isfinite(value):
+            return False
+    return True

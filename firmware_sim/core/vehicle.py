@@ -96,6 +96,7 @@ from firmware_sim.core.step_kernel import (
     TAU_B,
     UAV_COMMAND,
     advance,
+    all_finite,
     ideal_step,
 )
 from firmware_sim.core.truth import TruthState, sensor_truth, specific_force, true_state
@@ -440,9 +441,10 @@ class Vehicle:
         a = self.dynamics.acceleration_under(q, v, out[TAU : TAU + 12], out[EE_WRENCH : EE_WRENCH + 6],
                                              None if ground is None else gear.wrench)  # fmt: skip
         v_next, dq = np.empty(self.uavm.nv), np.empty(self.uavm.nv)
-        if not advance(v, a, dt, v_next, dq):
+        finite = advance(v, a, dt, v_next, dq)
+        q_next = self.dynamics.integrate(q, dq) if finite else q
+        if not (finite and all_finite(q_next)):  # the new (q, v), checked before it replaces the old one
             raise SimulationError(f"non-finite state at t = {self.time:.3f} s; the run diverged")
-        q_next = self.dynamics.integrate(q, dq)
         if chain is not None:  # what the accelerometer reads over this step (zero-order hold)
             self._specific_force = specific_force(self.dynamics.data.ddq, v, s.R_f.tolist(), self._gravity)
         pc = out[PC : PC + 6].tolist()

@@ -2,7 +2,8 @@
 
 Each shard is a tiny campaign (:data:`FRAMES` / 2 frames) on its own vehicle; the merged report
 counts both, and the shards' lines name their seeds. The plan, the merge and the report of a
-failing shard are checked without Ray in tests/unit/test_shards.py.
+failing shard are checked without Ray in tests/unit/test_shards.py. A long test (``make test-long``):
+a Ray start costs most of a minute on the 2-core machine, and the campaign tests already run Ray in ``make test``.
 """
 
 from __future__ import annotations
@@ -14,6 +15,8 @@ from pathlib import Path
 import pytest
 
 from tests.fuzz.mavlink_fuzz import main
+
+pytestmark = pytest.mark.long
 
 FRAMES, SEED = 300, 20261218
 
