@@ -28,8 +28,15 @@ from collections.abc import Callable
 from typing import TypeVar
 
 import numba
+import numpy as np
+from numpy.typing import NDArray
 
 F = TypeVar("F", bound=Callable[..., object])
+
+
+def float_array(x: object) -> NDArray[np.float64]:
+    """``x`` as the float64 array a kernel takes: itself when it already is one (no copy)."""
+    return x if isinstance(x, np.ndarray) and x.dtype == np.float64 else np.asarray(x, dtype=float)
 
 
 def kernel(function: F) -> F:

@@ -408,6 +408,19 @@ class Vehicle:
             self._environment_of = environment
         return self._environment_packed
 
+    def _advance(self, a: Array) -> tuple[Array, Array]:
+        """(q, v) after dT under the acceleration ``a`` (semi-implicit Euler, q on its manifold).
+
+        SimulationError when the new state is not finite: nothing non-finite replaces the old one.
+        """
+        nv = self.uavm.nv
+        v_next, dq = np.empty(nv), np.empty(nv)
+        finite = advance(self.v, a, self.dt, v_next, dq)
+        q_next = self.dynamics.integrate(self.q, dq) if finite else self.q
+        if not (finite and all_finite(q_next)):
+            raise SimulationError(f"non-finite state at t = {self.time:.3f} s; the run diverged")
+        return q_next, v_next
+
     def _step_ideal(self, setpoint: VehicleSetpoint) -> StepRecord:
         """:meth:`step` with the paper's ideal sensing and actuation, as one compiled call (:mod:`step_kernel`)."""
         q, v, dt, chain, model = self.q, self.v, self.dt, self.chain, self._model
@@ -440,11 +453,7 @@ class Vehicle:
         s = Sensed(sensed, jacobian, gravity)
         a = self.dynamics.acceleration_under(q, v, out[TAU : TAU + 12], out[EE_WRENCH : EE_WRENCH + 6],
                                              None if ground is None else gear.wrench)  # fmt: skip
-        v_next, dq = np.empty(self.uavm.nv), np.empty(self.uavm.nv)
-        finite = advance(v, a, dt, v_next, dq)
-        q_next = self.dynamics.integrate(q, dq) if finite else q
-        if not (finite and all_finite(q_next)):  # the new (q, v), checked before it replaces the old one
-            raise SimulationError(f"non-finite state at t = {self.time:.3f} s; the run diverged")
+        q_next, v_next = self._advance(a)
         if chain is not None:  # what the accelerometer reads over this step (zero-order hold)
             self._specific_force = specific_force(self.dynamics.data.ddq, v, s.R_f.tolist(), self._gravity)
         pc = out[PC : PC + 6].tolist()
@@ -562,9 +571,7 @@ class Vehicle:
             R_e = truth.R_e
         ee_wrench = np.array((*mat3_T_vec(R_e, contact.tolist()), 0.0, 0.0, 0.0))  # (eR_g f, 0)
         ground_wrench = None if ground is None else gear.wrench
-        q, v = self.dynamics.step(self.q, self.v, tau_b, ee_wrench, dt, ground_wrench)
-        if not _all_finite(q.tolist() + v.tolist()):
-            raise SimulationError(f"non-finite state at t = {self.time:.3f} s; the run diverged")
+        q, v = self._advance(self.dynamics.acceleration(self.q, self.v, tau_b, ee_wrench, ground_wrench))
         if chain is not None:  # what the accelerometer reads over this step (zero-order hold)
             R_f = s.R_f.tolist() if truth is None else truth.R_f
             self._specific_force = specific_force(self.dynamics.data.ddq, self.v, R_f, self._gravity)
@@ -606,11 +613,6 @@ class Vehicle:
 
 
 _NO_GROUND = GearContact(np.zeros(6), 0.0, 0, 0.0, 0)  # read-only: shared by every step without a ground
-
-
-def _all_finite(values: list[float]) -> bool:
-    """np.all(np.isfinite(values)), without numpy's reduction overhead on short vectors."""
-    return all(map(math.isfinite, values))
 
 
 def _ground_start(

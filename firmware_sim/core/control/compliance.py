@@ -18,7 +18,7 @@ from operator import sub
 import numpy as np
 from numpy.typing import NDArray
 
-from firmware_sim.core.jit import kernel
+from firmware_sim.core.jit import float_array, kernel
 
 Array = NDArray[np.float64]
 
@@ -66,7 +66,7 @@ class ComplianceController:
 
     def update(self, x_e: Array, xdot_e: Array, x_des: Array, J_eq: Array, T: Array, g_m: Array) -> ComplianceCommand:
         out = np.empty(COMMAND_SIZE)
-        f = _array
+        f = float_array
         compliance_law(f(x_e), f(xdot_e), f(x_des), f(J_eq), f(T), f(g_m), self.gains_array(), out)
         return command_of(out)
 
@@ -114,10 +114,6 @@ def compliance_law(
         out[6 + j] = tau
         out[j] = tau + g_m[j] if compensated else tau
     out[18] = 0.5 * energy  # 1/2 e^T K_p e
-
-
-def _array(x: Array) -> Array:
-    return x if isinstance(x, np.ndarray) and x.dtype == np.float64 else np.asarray(x, dtype=float)
 
 
 def pose_error_values(x_des: list[float], x_e: list[float]) -> list[float]:

@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from firmware_sim.core.jit import kernel
+from firmware_sim.core.jit import float_array, kernel
 from uavm_sitl.contracts.rotations import Vec3, wrap_angle
 
 Array = NDArray[np.float64]
@@ -265,7 +265,7 @@ class UavController:
     def update(self, state: UavState, setpoint: UavSetpoint, dt: float) -> UavCommand:
         """Compute f_th and tau_uav for this step, then advance w_f^ref and the integral by ``dt``."""
         command = np.empty(COMMAND_SIZE)
-        f = _as_floats
+        f = float_array
         uav_law(
             f(state.r_f), f(state.R_f), f(state.phi_f), f(state.v_f), f(state.w_f), float(state.mass), f(state.com_f),
             float(state.g_tz), f(state.g_r), f(setpoint.position), float(setpoint.yaw),
@@ -277,10 +277,6 @@ class UavController:
 def command_of(command: Array) -> UavCommand:
     """The :class:`UavCommand` viewing a packed command (:data:`COMMAND_SIZE`)."""
     return UavCommand(float(command[0]), command[1:4], command[4:7], command[7:10], command[10:13])
-
-
-def _as_floats(x: Array) -> Array:
-    return x if isinstance(x, np.ndarray) and x.dtype == np.float64 else np.asarray(x, dtype=float)
 
 
 _wrap_angle = kernel(wrap_angle)
