@@ -28,7 +28,7 @@ demo: setup
 test: setup
 	$(BIN)/ruff check .
 	sh tools/ensure_chromium.sh
-	$(BIN)/python -m pytest -q -n 2 --dist loadfile
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile --durations=15
 
 # The long campaigns (pytest -m long): the 100,000-frame fuzz and the one-hour soak.
 test-long: setup
