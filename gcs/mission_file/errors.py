@@ -6,17 +6,16 @@ Interface
   ``"file:line: reason"`` (``"file: reason"`` for the whole file).
 - :class:`MissionValueError` ``(path, reason)`` -- an invalid plan value; ``path`` in the
   document, as ``("items", 3, "ee", "pitch_deg")``.
-- :func:`format_path` ``(path) -> str``: ``items[3].ee.pitch_deg``; :data:`PathPart`, :data:`DocPath`.
+- :func:`format_path` ``(path) -> str``: ``items[3].ee.pitch_deg``; :data:`PathPart`, :data:`DocPath`
+  (those of :mod:`uavm_sitl.contracts.yaml_document`, the reader every YAML file of the project shares).
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable
-
 from uavm_sitl.contracts.errors import UavmError
+from uavm_sitl.contracts.yaml_document import DocPath, PathPart, format_path
 
-PathPart = str | int
-DocPath = tuple[PathPart, ...]
+__all__ = ["DocPath", "MissionFileError", "MissionValueError", "PathPart", "format_path"]
 
 
 class MissionFileError(UavmError, ValueError):
@@ -37,10 +36,3 @@ class MissionValueError(UavmError, ValueError):
         self.path = path
         self.reason = reason
 
-
-def format_path(path: Iterable[PathPart]) -> str:
-    """``("items", 3, "ee", "x")`` as ``items[3].ee.x``."""
-    out = ""
-    for part in path:
-        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else part)
-    return out

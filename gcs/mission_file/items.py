@@ -21,9 +21,9 @@ from dataclasses import dataclass
 from typing import Any, ClassVar, Literal
 
 from gcs.mission_file.errors import MissionValueError
-from gcs.mission_file.prose import _describe, _show
 from gcs.mission_file.schema import _RANGES, _SPEED_RANGE
 from uavm_sitl.contracts.rotations import wrap_180
+from uavm_sitl.contracts.yaml_values import describe, show
 
 SpeedValue = float | Literal["default", "keep"]
 
@@ -33,10 +33,10 @@ def _number(kind: str, name: str, value: object, *, optional: bool = False) -> f
     if value is None and optional:
         return None
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise MissionValueError((name,), f"expected a number, got {_describe(value)}")
+        raise MissionValueError((name,), f"expected a number, got {describe(value)}")
     number = float(value)
     if not math.isfinite(number):
-        raise MissionValueError((name,), f"{_show(value)} is not a finite number")
+        raise MissionValueError((name,), f"{show(value)} is not a finite number")
     problem = _RANGES[(kind, name)].problem(number)
     if problem:
         raise MissionValueError((name,), problem)
@@ -53,7 +53,7 @@ def _normalise(obj: Any, required: Sequence[str], optional: Sequence[str] = ()) 
     for name in optional:
         _set(obj, name, _number(obj.kind, name, getattr(obj, name), optional=True))
     if not isinstance(obj.autocontinue, bool):
-        raise MissionValueError(("autocontinue",), f"expected true or false, got {_describe(obj.autocontinue)}")
+        raise MissionValueError(("autocontinue",), f"expected true or false, got {describe(obj.autocontinue)}")
 
 
 @dataclass(frozen=True)
@@ -148,10 +148,10 @@ class Speed:
     def __post_init__(self) -> None:
         if self.m_s not in ("default", "keep"):
             if isinstance(self.m_s, bool) or not isinstance(self.m_s, (int, float)):
-                raise MissionValueError(("m_s",), f"expected a speed in m/s, 'default' or 'keep', got {_describe(self.m_s)}")
+                raise MissionValueError(("m_s",), f"expected a speed in m/s, 'default' or 'keep', got {describe(self.m_s)}")
             value = float(self.m_s)
             if not math.isfinite(value):
-                raise MissionValueError(("m_s",), f"{_show(value)} is not a finite number")
+                raise MissionValueError(("m_s",), f"{show(value)} is not a finite number")
             problem = _SPEED_RANGE.problem(value)
             if problem:
                 raise MissionValueError(("m_s",), problem)

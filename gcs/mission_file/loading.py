@@ -17,9 +17,9 @@ from gcs.mission_file.composer import _compose, _Document
 from gcs.mission_file.errors import MissionFileError, MissionValueError, format_path
 from gcs.mission_file.items import KINDS, Item, Waypoint
 from gcs.mission_file.plan import MissionPlan
-from gcs.mission_file.prose import _describe
 from gcs.mission_file.schema_errors import _schema_error
 from uavm_sitl.contracts.files import MISSION_FILE_BYTES, FileLimitError, read_capped
+from uavm_sitl.contracts.yaml_values import describe
 
 
 def load_mission(path: str | Path) -> MissionPlan:
@@ -42,7 +42,7 @@ def parse_mission(text: str, filename: str = "<string>") -> MissionPlan:
     """The validated plan of mission-file ``text``; errors name ``filename``."""
     doc = _compose(text, filename)
     if not isinstance(doc.data, dict):
-        raise MissionFileError(filename, doc.line(()), f"expected a mapping with version and items at the top, got {_describe(doc.data)}")
+        raise MissionFileError(filename, doc.line(()), f"expected a mapping with version and items at the top, got {describe(doc.data)}")
     error = _schema_error(doc, filename)
     if error is not None:
         raise error

@@ -33,12 +33,12 @@ from gcs.mission_file.items import (
     Waypoint,
     _set,
 )
-from gcs.mission_file.prose import _describe, _show
 from uavm_sitl.contracts.errors import ParameterError
 from uavm_sitl.contracts.limits import MAX_HORIZONTAL_M, MAX_UP_M
 from uavm_sitl.contracts.params import PARAMETERS, settable_in_flight
 from uavm_sitl.contracts.protocol.mission_items import MAX_ITEMS
 from uavm_sitl.contracts.rotations import wrap_180
+from uavm_sitl.contracts.yaml_values import describe, show
 
 Frame = Literal["enu", "ned"]
 ParamValues = tuple[tuple[str, float], ...]
@@ -129,7 +129,7 @@ def _checked_params(values: object, section: str, *, in_flight: bool) -> ParamVa
                 path, f"fixed at the vehicle's start (firmware-sim --set {name}=...): list it under vehicle.requires"
             )
         if isinstance(value, bool):
-            raise MissionValueError(path, f"expected a number, got {_describe(value)}")
+            raise MissionValueError(path, f"expected a number, got {describe(value)}")
         try:
             out.append((name, spec.coerce(value)))
         except ParameterError as exc:
@@ -162,7 +162,7 @@ def _check_items(plan: MissionPlan) -> None:
         if isinstance(item, Speed) and isinstance(item.m_s, float) and item.m_s > speed_limit:
             raise MissionValueError(
                 where + ("m_s",),
-                f"{_show(item.m_s)} m/s is above UAV_VEL_MAX_XY ({_show(speed_limit)} m/s; set it in vehicle.params to fly faster)",
+                f"{show(item.m_s)} m/s is above UAV_VEL_MAX_XY ({show(speed_limit)} m/s; set it in vehicle.params to fly faster)",
             )
         if isinstance(item, Hold):
             if item.z is None and implied is None:
@@ -182,11 +182,11 @@ def _check_position(plan: MissionPlan, item: Item) -> None:
     if isinstance(item, (Waypoint, Hold, Land)) and item.x is not None and item.y is not None:
         distance = math.hypot(item.x, item.y)
         if distance > MAX_HORIZONTAL_M:
-            raise MissionValueError(("x",), f"({_show(item.x)}, {_show(item.y)}) is {distance:.0f} m from home (max {MAX_HORIZONTAL_M:g} m)")
+            raise MissionValueError(("x",), f"({show(item.x)}, {show(item.y)}) is {distance:.0f} m from home (max {MAX_HORIZONTAL_M:g} m)")
     if isinstance(item, (Waypoint, Hold)) and item.z is not None:
         up = plan.up(item.z)
         if not 0.0 < up <= MAX_UP_M:
             sign = "up" if plan.frame == "enu" else "down: negative is up"
             raise MissionValueError(
-                ("z",), f"{_show(item.z)} puts the UAV {up:g} m above home, outside (0, {MAX_UP_M:g}] m (frame {plan.frame}: z {sign})"
+                ("z",), f"{show(item.z)} puts the UAV {up:g} m above home, outside (0, {MAX_UP_M:g}] m (frame {plan.frame}: z {sign})"
             )

@@ -18,28 +18,24 @@ import jsonschema
 from gcs.mission_file.composer import _Document
 from gcs.mission_file.errors import DocPath, MissionFileError, format_path
 from gcs.mission_file.items import KINDS
-from gcs.mission_file.prose import _describe, _range_message, _show
+from gcs.mission_file.prose import _range_message
 from gcs.mission_file.schema import _VALIDATOR, FORMAT_VERSION, SCHEMA, _range_of
 from uavm_sitl.contracts.protocol.mission_items import MAX_ITEMS
+from uavm_sitl.contracts.yaml_document import first_violation
+from uavm_sitl.contracts.yaml_values import describe, looks_numeric, show
 
 _VALIDATOR_RANK = {"additionalProperties": 0, "maxProperties": 0, "type": 1}
 
 
 def _schema_error(doc: _Document, file: str) -> MissionFileError | None:
     """The first schema violation in file order, as a MissionFileError; None if the document is valid."""
-    errors = list(_VALIDATOR.iter_errors(doc.data))
-    if not errors:
-        return None
-    unknown_at = {tuple(e.absolute_path) for e in errors if e.validator == "additionalProperties"}
-    candidates = []
-    for e in errors:
-        path: DocPath = tuple(e.absolute_path)
-        if e.validator == "required" and path in unknown_at:
-            continue  # the unknown key (a typo) says more than the missing one
+
+    def explain(e: jsonschema.ValidationError, path: DocPath) -> tuple[int, str, str]:
         line, reason = _explain(e, path, doc)
-        candidates.append((line, _VALIDATOR_RANK.get(str(e.validator), 2), reason))
-    line, _, reason = min(candidates)
-    return MissionFileError(file, line, reason)
+        return line, "", reason  # the reason names its path itself
+
+    first = first_violation(_VALIDATOR.iter_errors(doc.data), explain, _VALIDATOR_RANK)
+    return None if first is None else MissionFileError(file, *first)
 
 
 def _explain(e: jsonschema.ValidationError, path: DocPath, doc: _Document) -> tuple[int, str]:
@@ -68,15 +64,15 @@ def _explain(e: jsonschema.ValidationError, path: DocPath, doc: _Document) -> tu
     if kind == "maxItems" and path == ("items",):
         return doc.line(path), f"items: {len(value)} items, at most {MAX_ITEMS} (the vehicle's limit)"
     if kind == "const" and path == ("version",):
-        return doc.line(path), f"version: {_show(value)} is not supported (this uavm-gcs reads version {FORMAT_VERSION})"
+        return doc.line(path), f"version: {show(value)} is not supported (this uavm-gcs reads version {FORMAT_VERSION})"
     if kind == "enum":
-        return doc.line(path), f"{prefix}{_show(value)} is not one of {', '.join(map(str, e.validator_value))}"
+        return doc.line(path), f"{prefix}{show(value)} is not one of {', '.join(map(str, e.validator_value))}"
     if kind in ("minimum", "maximum", "exclusiveMinimum", "exclusiveMaximum"):
         if isinstance(value, float) and not math.isfinite(value):
-            return doc.line(path), f"{prefix}{_show(value)} is not a finite number"
+            return doc.line(path), f"{prefix}{show(value)} is not a finite number"
         return doc.line(path), prefix + _range_message(value, _range_of(schema))
     if kind == "oneOf":
-        return doc.line(path), f"{prefix}{_describe(value)} is not {schema.get('description', 'allowed here')}"
+        return doc.line(path), f"{prefix}{describe(value)} is not {schema.get('description', 'allowed here')}"
     if kind == "dependentRequired":
         present = [k for k in e.validator_value if k in value and any(d not in value for d in e.validator_value[k])]
         need = [d for d in e.validator_value[present[0]] if d not in value] if present else []
@@ -105,21 +101,14 @@ _TYPE_NAMES = {"number": "a number", "object": "a mapping", "array": "a list", "
 def _type_message(value: object, expected: object, path: DocPath) -> str:
     if len(path) == 2 and path[0] == "items":
         hint = f": write `- {value}: {{}}`" if isinstance(value, str) and value in KINDS else ""
-        return f"expected an item, a mapping such as `- waypoint: {{x: 1, y: 0, z: 2}}`, got {_describe(value)}{hint}"
+        return f"expected an item, a mapping such as `- waypoint: {{x: 1, y: 0, z: 2}}`, got {describe(value)}{hint}"
     if path == ("items",):
-        return f"expected a list of items (each line starting with '- '), got {_describe(value)}"
+        return f"expected a list of items (each line starting with '- '), got {describe(value)}"
     names = [expected] if isinstance(expected, str) else list(expected)  # type: ignore[call-overload]
     wanted = " or ".join(_TYPE_NAMES.get(str(n), str(n)) for n in names)
     hint = ""
-    if isinstance(value, str) and "number" in names and _looks_numeric(value):
+    if isinstance(value, str) and "number" in names and looks_numeric(value):
         exponent = "e" in value.lower() and "inf" not in value.lower()
         hint = " (YAML 1.1 reads a number with an exponent as text unless it has a dot and a sign: 1.0e+3)" if exponent else " (remove the quotes)"
-    return f"expected {wanted}, got {_describe(value)}{hint}"
+    return f"expected {wanted}, got {describe(value)}{hint}"
 
-
-def _looks_numeric(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True

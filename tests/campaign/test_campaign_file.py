@@ -35,7 +35,10 @@ BAD = [
     ("version: 1\nname: x\n", 1, "nothing to fly"),
     (HEAD + "params: {ENV_WALL_K: 5}\ngrid:\n  ENV_WALL_K: [1, 2]\n", 5, "ENV_WALL_K is already given at line 3"),
     ("version: 2\nscenarios: [wall]\n", 1, "version: 2 is not supported"),
-    ("version: 1\nscenarios: [wall\n", 3, "not valid YAML"),
+    ("version: 1\nscenarios: [wall\n", 2, "the file ends in the middle of something"),
+    (HEAD + "name: &a [*a]\n", 3, "nested more than 32 levels deep"),  # a recursive alias (was a RecursionError)
+    (HEAD + "duration_s: !!float fast\n", 3, "duration_s: 'fast' is not a valid !!float"),
+    (HEAD + "duration_s: 2020-01-01\n", 3, "duration_s: expected a number, got a date"),
     (HEAD + "scenarios: [wall]\n", 3, "scenarios: duplicate key (first at line 2)"),
     (HEAD + "grid:\n  ENV_WALL_D: {from: 0, to: 10, n: 3, scale: log}\n", 4, "log needs from and to > 0"),
     (HEAD + "sample:\n  n: 3\n  params:\n    SIM_SEED: {uniform: [0, 10]}\n", 6, "integer parameter"),

@@ -20,7 +20,9 @@ from typing import Any
 
 import jsonschema
 
-from uavm_sitl.orchestration.campaign.document import CampaignFileError, DocPath, Document, format_path
+from uavm_sitl.contracts.yaml_document import DocPath, first_violation, format_path
+from uavm_sitl.contracts.yaml_values import describe, looks_numeric
+from uavm_sitl.orchestration.campaign.document import CampaignFileError, Document
 from uavm_sitl.orchestration.scenarios import SCENARIOS
 
 FORMAT_VERSION = 1
@@ -53,19 +55,13 @@ _TYPE_NAMES = {"number": "a number", "integer": "an integer", "object": "a mappi
 
 def schema_error(doc: Document) -> CampaignFileError | None:
     """The first schema violation of ``doc`` in file order; None if it is valid."""
-    errors = list(_VALIDATOR.iter_errors(doc.data))
-    if not errors:
-        return None
-    unknown_at = {tuple(e.absolute_path) for e in errors if e.validator == "additionalProperties"}
-    candidates = []
-    for e in errors:
-        path: DocPath = tuple(e.absolute_path)
-        if e.validator == "required" and path in unknown_at:
-            continue  # the unknown key (a typo) says more than the missing one
+
+    def explain(e: jsonschema.ValidationError, path: DocPath) -> tuple[int, str, str]:
         where, reason = _explain(e, path)
-        candidates.append((doc.line(where), _RANK.get(str(e.validator), 2), format_path(where), reason))
-    line, _, where, reason = min(candidates)
-    return CampaignFileError(doc.file, line, f"{where}: {reason}" if where else reason)
+        return doc.line(where), format_path(where), reason
+
+    first = first_violation(_VALIDATOR.iter_errors(doc.data), explain, _RANK)
+    return None if first is None else CampaignFileError(doc.file, *first)
 
 
 def _explain(e: jsonschema.ValidationError, path: DocPath) -> tuple[DocPath, str]:
@@ -81,19 +77,19 @@ def _explain(e: jsonschema.ValidationError, path: DocPath) -> tuple[DocPath, str
         names = [e.validator_value] if isinstance(e.validator_value, str) else list(e.validator_value)
         wanted = " or ".join(_TYPE_NAMES.get(str(n), str(n)) for n in names)
         hint = ""
-        if isinstance(value, str) and {"number", "integer"} & set(names) and _looks_numeric(value):
+        if isinstance(value, str) and {"number", "integer"} & set(names) and looks_numeric(value):
             hint = " (YAML reads a number with an exponent as text unless it has a dot and a signed exponent: 1.0e+5)"
-        return path, f"expected {wanted}, got {_describe(value)}{hint}"
+        return path, f"expected {wanted}, got {describe(value)}{hint}"
     if kind == "required":
         missing = [k for k in e.validator_value if k not in value]
         return path, f"missing {', '.join(map(repr, missing))}"
     if kind == "const" and path == ("version",):
-        return path, f"{_describe(value)} is not supported (this uavm-sitl reads version {FORMAT_VERSION})"
+        return path, f"{describe(value)} is not supported (this uavm-sitl reads version {FORMAT_VERSION})"
     if kind == "enum":
-        return path, f"{_describe(value)} is not one of {', '.join(map(str, e.validator_value))}"
+        return path, f"{describe(value)} is not one of {', '.join(map(str, e.validator_value))}"
     if kind in ("minimum", "maximum", "exclusiveMinimum", "exclusiveMaximum"):
         sign = {"minimum": ">=", "maximum": "<=", "exclusiveMinimum": ">", "exclusiveMaximum": "<"}[kind]
-        return path, f"{_describe(value)} must be {sign} {e.validator_value:g}{' ' + schema['x-unit'] if 'x-unit' in schema else ''}"
+        return path, f"{describe(value)} must be {sign} {e.validator_value:g}{' ' + schema['x-unit'] if 'x-unit' in schema else ''}"
     if kind == "pattern":
         return path, f"{value!r} is not a parameter name (upper case, as EE_KP_T)" if "A-Z0-9_]{0,15}" in str(e.validator_value) else f"{value!r} is not allowed here"
     if kind == "oneOf":
@@ -102,7 +98,7 @@ def _explain(e: jsonschema.ValidationError, path: DocPath) -> tuple[DocPath, str
         if inner:  # the branch of the value's own type says what is wrong inside it
             first = min(inner, key=lambda c: tuple(map(str, c.absolute_path)))
             return _explain(first, tuple(first.absolute_path))
-        return path, f"{_describe(value)} is not {schema.get('description', 'allowed here')}"
+        return path, f"{describe(value)} is not {schema.get('description', 'allowed here')}"
     if kind in ("minItems", "maxItems", "minProperties", "maxProperties"):
         return path, f"{e.message}" if kind != "maxProperties" else f"one of {', '.join(schema.get('properties', {}))}, not {len(value)} of them"
     if kind == "uniqueItems":
@@ -115,22 +111,3 @@ def _same_type(branch: Mapping[str, Any], value: object) -> bool:
     expected = kinds.get(str(branch.get("type")))
     return expected is not None and isinstance(value, expected) and not isinstance(value, bool)
 
-
-def _looks_numeric(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
-
-
-def _describe(value: object) -> str:
-    if value is None:
-        return "nothing (null)"
-    if isinstance(value, bool):
-        return f"{'true' if value else 'false'} (a boolean)"
-    if isinstance(value, (int, float)):
-        return f"{value:g}"
-    if isinstance(value, str):
-        return f"the text {value!r}"
-    return "a list" if isinstance(value, list) else "a mapping"
