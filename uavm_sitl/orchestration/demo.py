@@ -19,9 +19,7 @@ also on Ctrl-C or when a step fails (the step's output is then printed).
 from __future__ import annotations
 
 import signal
-import subprocess
 import sys
-import time
 from collections.abc import Sequence
 from contextlib import ExitStack
 from datetime import datetime
@@ -29,7 +27,16 @@ from importlib import resources
 from pathlib import Path
 
 from uavm_sitl.contracts.errors import UavmError
-from uavm_sitl.orchestration.testing import RunningVehicle, running_vehicle
+from uavm_sitl.orchestration.processes import (
+    RECORDER_STOP_S,
+    gcs_command,
+    log_tail,
+    run_logged,
+    start_recorder,
+    stop_process,
+    wait_receiving,
+)
+from uavm_sitl.orchestration.testing import running_vehicle
 
 #: The mission the demo flies (shipped with the ground client's package).
 MISSION = Path(str(resources.files("gcs") / "missions" / "wall.yaml"))
@@ -49,45 +56,11 @@ def new_run_dir(base: Path) -> Path:
     raise UavmError(f"cannot create a run folder under {base / 'runs'}")
 
 
-def _gcs(*args: str) -> list[str]:
-    return [sys.executable, "-m", "gcs.cli", *args]
-
-
 def _run_step(name: str, cmd: Sequence[str], log: Path) -> None:
     """Run one step to completion; UavmError with its output's tail when it fails."""
-    with log.open("w") as out:
-        result = subprocess.run(cmd, stdout=out, stderr=subprocess.STDOUT, timeout=STEP_TIMEOUT_S, check=False)
-    if result.returncode != 0:
-        tail = log.read_text().strip().splitlines()[-5:]
-        raise UavmError(f"demo: {name} failed (exit {result.returncode}): " + " | ".join(tail))
-
-
-def _start_recorder(vehicle: RunningVehicle, out: Path, log: Path) -> subprocess.Popen[bytes]:
-    cmd = _gcs("record", "--connect", vehicle.gcs_connect_url, "--zenoh", vehicle.zenoh_endpoint, "--out", str(out))
-    return subprocess.Popen(cmd, stdout=log.open("w"), stderr=subprocess.STDOUT)
-
-
-def _stop_recorder(recorder: subprocess.Popen[bytes]) -> int:
-    if recorder.poll() is None:
-        recorder.send_signal(signal.SIGINT)
-        try:
-            recorder.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            recorder.kill()
-            recorder.wait()
-    return int(recorder.returncode)
-
-
-def _wait_recording(recording: Path, recorder: subprocess.Popen[bytes], log: Path) -> None:
-    """Until the recorder receives the Zenoh streams, so the report sees the set-point step act."""
-    deadline = time.monotonic() + 30.0
-    while time.monotonic() < deadline:
-        if "zenoh: receiving" in log.read_text():
-            return
-        if recorder.poll() is not None:
-            raise UavmError(f"demo: the recorder stopped: {log.read_text().strip()[-500:]}")
-        time.sleep(0.05)  # polling a log file the recorder writes; the flight itself is timed in simulation time
-    raise UavmError(f"demo: the recorder did not start recording {recording}")
+    code = run_logged(cmd, log, STEP_TIMEOUT_S)
+    if code != 0:
+        raise UavmError(f"demo: {name} failed (exit {code}): {log_tail(log, 5)}")
 
 
 def run_demo(base: Path, speed: str = "max", sensed: bool = False) -> Path:
@@ -100,14 +73,14 @@ def run_demo(base: Path, speed: str = "max", sensed: bool = False) -> Path:
                                                           params={"SIM_SENSED": int(sensed)}))
         print(f"uavm-sitl demo: vehicle up ({vehicle.ready_line.removeprefix('firmware-sim ready: ')})", flush=True)
         recorder_log = run / "record.log"
-        recorder = _start_recorder(vehicle, recording, recorder_log)
-        stack.callback(_stop_recorder, recorder)
-        _wait_recording(recording, recorder, recorder_log)
+        recorder = start_recorder(vehicle, recording, recorder_log)
+        stack.callback(stop_process, recorder, signal.SIGINT, RECORDER_STOP_S)
+        wait_receiving(recorder, recorder_log, "demo")  # so the report sees the set-point step act
         print(f"uavm-sitl demo: recording to {recording}; flying {MISSION.name}", flush=True)
-        _run_step("mission run", _gcs("mission", "run", str(MISSION), "--connect", vehicle.api_url), run / "mission.log")
-        code = _stop_recorder(recorder)
+        _run_step("mission run", gcs_command("mission", "run", str(MISSION), "--connect", vehicle.api_url), run / "mission.log")
+        code = stop_process(recorder, signal.SIGINT, RECORDER_STOP_S)
         if code != 0:
-            raise UavmError(f"demo: the recorder exited {code}: {recorder_log.read_text().strip()[-500:]}")
+            raise UavmError(f"demo: the recorder exited {code}: {log_tail(recorder_log)}")
     print("uavm-sitl demo: writing the report", flush=True)
     report = [sys.executable, "-m", "uavm_sitl.orchestration.cli", "report", str(recording), "--out", str(run / "report"), "--scenario", "wall"]
     _run_step("report", report, run / "report.log")

@@ -20,10 +20,7 @@ Interface: :func:`fly_sitl` ``(case) -> metrics``.
 from __future__ import annotations
 
 import signal
-import subprocess
-import sys
 import tempfile
-import time
 from collections.abc import Iterator
 from contextlib import ExitStack, contextmanager
 from pathlib import Path
@@ -31,17 +28,18 @@ from typing import Any
 
 from uavm_sitl.contracts.errors import UavmError
 from uavm_sitl.orchestration.campaign.cases import Case
+from uavm_sitl.orchestration.processes import (
+    RECORDER_STOP_S,
+    gcs_command,
+    log_tail,
+    run_logged,
+    start_recorder,
+    stop_process,
+    wait_receiving,
+)
 
 STEP_TIMEOUT_S = 900.0  # wall seconds a mission may take
-RECORDER_START_S = 30.0
-
-
-def _gcs(*args: str) -> list[str]:
-    return [sys.executable, "-m", "gcs.cli", *args]
-
-
-def _tail(log: Path) -> str:
-    return " | ".join(log.read_text(errors="replace").strip().splitlines()[-4:])
+RECORDER_START_S = 30.0  # wall seconds until the recorder receives the Zenoh streams
 
 
 def fly_sitl(case: Case) -> dict[str, Any]:
@@ -59,18 +57,16 @@ def fly_sitl(case: Case) -> dict[str, Any]:
             vehicle = stack.enter_context(running_vehicle(env=scenario.environment, speed=case.flight.speed, params=params,
                                                           log_dir=run / "vehicle", zenoh_delivery="block"))  # fmt: skip
             log = run / "record.log"
-            recorder = subprocess.Popen(_gcs("record", "--connect", vehicle.gcs_connect_url, "--zenoh", vehicle.zenoh_endpoint,
-                                             "--out", str(recording)), stdout=log.open("w"), stderr=subprocess.STDOUT)  # fmt: skip
-            stack.callback(_stop, recorder)
-            _wait_receiving(recorder, log)
+            recorder = start_recorder(vehicle, recording, log)
+            stack.callback(stop_process, recorder, signal.SIGTERM, RECORDER_STOP_S)
+            wait_receiving(recorder, log, "SITL case", RECORDER_START_S)
             mission_log = run / "mission.log"
-            with mission_log.open("w") as out:
-                done = subprocess.run(_gcs("mission", "run", str(case.flight.mission), "--connect", vehicle.api_url),
-                                      stdout=out, stderr=subprocess.STDOUT, timeout=STEP_TIMEOUT_S, check=False)  # fmt: skip
-            if done.returncode != 0:
-                raise UavmError(f"uavm-gcs mission run exited {done.returncode}: {_tail(mission_log)}")
-            if _stop(recorder) != 0:
-                raise UavmError(f"uavm-gcs record exited {recorder.returncode}: {_tail(log)}")
+            code = run_logged(gcs_command("mission", "run", str(case.flight.mission), "--connect", vehicle.api_url),
+                              mission_log, STEP_TIMEOUT_S)  # fmt: skip
+            if code != 0:
+                raise UavmError(f"uavm-gcs mission run exited {code}: {log_tail(mission_log)}")
+            if stop_process(recorder, signal.SIGTERM, RECORDER_STOP_S) != 0:
+                raise UavmError(f"uavm-gcs record exited {recorder.returncode}: {log_tail(log)}")
         overrides = {name: str(value) for name, value in params.items()}
         metrics, _, _ = make_report(recording, run / "report", scenario.name, None, overrides, case.duration_s)
     metrics["parameters_changed"] = {k: v for k, v in params.items() if v != _default(k)}
@@ -92,25 +88,3 @@ def _default(name: str) -> float:
     from uavm_sitl.contracts.params import PARAMETERS
 
     return PARAMETERS[name].default
-
-
-def _wait_receiving(recorder: subprocess.Popen[bytes], log: Path) -> None:
-    deadline = time.monotonic() + RECORDER_START_S
-    while time.monotonic() < deadline:
-        if "zenoh: receiving" in log.read_text(errors="replace"):
-            return
-        if recorder.poll() is not None:
-            raise UavmError(f"uavm-gcs record stopped: {_tail(log)}")
-        time.sleep(0.05)  # polling the recorder's log; the flight itself is timed in simulation time
-    raise UavmError("uavm-gcs record did not start receiving the vehicle's Zenoh streams")
-
-
-def _stop(recorder: subprocess.Popen[bytes]) -> int:
-    if recorder.poll() is None:
-        recorder.send_signal(signal.SIGTERM)
-        try:
-            recorder.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            recorder.kill()
-            recorder.wait()
-    return int(recorder.returncode)

@@ -47,10 +47,12 @@ One concept per module:
 - :mod:`.outputs`     error lines and the recorder's summary in the processes' output
 - :mod:`.missions`    the mission loops (one ``uavm-gcs mission run`` at a time)
 - :mod:`.meters`      the pymavlink listener, the Zenoh subscriber, /proc, the recorder's tlog (I/O)
-- :mod:`.processes`   the child processes' command line, stop and kill
 - :mod:`.checks`      each check, filling the report
 - :mod:`.report`      :class:`SoakReport` and its JSON file
 - :mod:`.run`         :func:`run_soak`: one soak run end to end
+
+Its child processes' command lines, the recorder and stopping are :mod:`uavm_sitl.orchestration.processes`,
+shared with the demo and the campaign's SITL cases.
 """
 
 from uavm_sitl.orchestration.soak.config import (

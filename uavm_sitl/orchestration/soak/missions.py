@@ -15,8 +15,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from uavm_sitl.orchestration.processes import gcs_command, kill_process
 from uavm_sitl.orchestration.soak.config import MISSION_WALL_S
-from uavm_sitl.orchestration.soak.processes import gcs_command, kill_process
 
 
 def loop_mission(rng: random.Random, index: int) -> str:

@@ -20,11 +20,11 @@ from pathlib import Path
 from typing import Any
 
 from uavm_sitl.contracts.errors import UavmError
+from uavm_sitl.orchestration.processes import kill_process, own_pid, start_recorder, stop_process, wait_receiving
 from uavm_sitl.orchestration.soak.checks import check_exceptions, check_mavlink, check_memory, check_zenoh
 from uavm_sitl.orchestration.soak.config import REQUESTED_HZ, STALL_WALL_S, SoakOptions, default_out
 from uavm_sitl.orchestration.soak.meters import MavlinkMeter, ZenohMeter, read_cpu_s, read_rss_kib, zenoh_settle
 from uavm_sitl.orchestration.soak.missions import MissionLoops
-from uavm_sitl.orchestration.soak.processes import gcs_command, kill_process, own_pid, stop_process
 from uavm_sitl.orchestration.soak.report import SoakReport
 
 
@@ -88,21 +88,12 @@ class _Soak:
         raise UavmError("soak: no heartbeat from the vehicle on its GCS link")
 
     def _start_recorder(self, vehicle: Any, log: Path) -> subprocess.Popen[bytes]:
-        cmd = gcs_command("record", "--connect", f"udpin://127.0.0.1:{vehicle.api_port}", "--zenoh",
-                          vehicle.zenoh_endpoint, "--out", str(self.out / "flight.mcap"), "--force", "--json")  # fmt: skip
-        with log.open("w") as handle:
-            return subprocess.Popen(cmd, stdout=handle, stderr=subprocess.STDOUT)
+        return start_recorder(vehicle, self.out / "flight.mcap", log, "--force", "--json",
+                              connect=f"udpin://127.0.0.1:{vehicle.api_port}")  # fmt: skip
 
     def _wait_recorder(self, meter: MavlinkMeter, recorder: subprocess.Popen[bytes], log: Path) -> None:
         """Until the recorder says it receives the Zenoh streams (the simulation runs on meanwhile)."""
-        deadline = time.monotonic() + 60.0
-        while time.monotonic() < deadline:
-            meter.recv(0.1)  # keeps the link read while waiting, so its buffer never fills
-            if "zenoh: receiving" in log.read_text():
-                return
-            if recorder.poll() is not None:
-                raise UavmError(f"soak: the recorder stopped: {log.read_text().strip()[-500:]}")
-        raise UavmError("soak: the recorder did not start receiving Zenoh within 60 s")
+        wait_receiving(recorder, log, "soak", 60.0, wait=lambda: meter.recv(0.1))  # the link read: its buffer never fills
 
     # --- the flight -----------------------------------------------------------------------
     def _fly(self, meter: MavlinkMeter, vehicle: Any, recorder: subprocess.Popen[bytes], end_s: float) -> dict[str, bool]:
