@@ -30,6 +30,7 @@ from typing import Any
 from uavm_sitl.contracts.errors import UavmError
 from uavm_sitl.contracts.params import PARAMETERS, ParamSet, parse_assignments
 from uavm_sitl.orchestration import fleet
+from uavm_sitl.orchestration.folders import make_output_folder
 from uavm_sitl.orchestration.scenarios import SCENARIOS, get_scenario
 
 EXIT_USAGE = 2
@@ -151,7 +152,7 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
         params.load(args.params)
     params.update(parse_assignments(args.set))
     out = args.out if args.out is not None else Path("runs") / scenario.name
-    _check_writable(out)
+    make_output_folder(out)
     duration = scenario.duration_s if args.duration is None else args.duration
 
     with _progress(not args.no_progress and sys.stderr.isatty(), duration, scenario.name) as update:
@@ -200,15 +201,6 @@ def _announce_start(update: Any, name: str, duration: float, out: Path) -> Any:
             update(t)
 
     return report
-
-
-def _check_writable(out: Path) -> None:
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UavmError(f"cannot create output folder {out}: {exc.strerror}") from None
-    if not out.is_dir():
-        raise UavmError(f"output path {out} is not a folder")
 
 
 class _progress:

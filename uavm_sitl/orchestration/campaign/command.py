@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from uavm_sitl.contracts.errors import UavmError
+from uavm_sitl.orchestration.folders import make_output_folder
 
 CAMPAIGN_JSON = "campaign.json"
 
@@ -78,7 +79,7 @@ def _run(campaign: Any, cases: list[Any], version: str, out: Path, args: argpars
     from uavm_sitl.orchestration.campaign.runner import run_on_ray
     from uavm_sitl.orchestration.campaign.table import ResultTable
 
-    _check_folder(out)
+    make_output_folder(out)
     varied = campaign.varied()
     names = list(dict.fromkeys([*varied, *(name for case in cases for name, _ in case.params)]))
     table = ResultTable(out, names, resume=args.resume)
@@ -140,15 +141,6 @@ def _describe(campaign: Any, n_cases: int, version: str) -> dict[str, Any]:
     data["cases"] = n_cases
     data["code_version"] = version
     return data
-
-
-def _check_folder(out: Path) -> None:
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UavmError(f"cannot create output folder {out}: {exc.strerror}") from None
-    if not out.is_dir():
-        raise UavmError(f"output path {out} is not a folder")
 
 
 def _redraw(folder: Path) -> int:

@@ -35,6 +35,7 @@ from typing import IO
 
 from uavm_sitl.contracts.errors import UavmError
 from uavm_sitl.orchestration.fleet.layout import DEFAULT_GCS_PORT, Slot, fleet_layout, render_table
+from uavm_sitl.orchestration.folders import make_output_folder
 
 #: Wall seconds every process may take to print its readiness line (all start at once on a shared machine).
 READY_TIMEOUT_S = 60.0
@@ -122,10 +123,7 @@ def run_fleet(options: FleetOptions) -> int:
     """Start the fleet, print its table, watch it until stopped (0) or a process exits (1)."""
     slots = options.validate()
     out = options.out if options.out is not None else Path("runs") / f"fleet-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UavmError(f"cannot create output folder {out}: {exc.strerror}") from None
+    make_output_folder(out)
     children: list[_Child] = []
     code = 0
     try:
