@@ -22,7 +22,7 @@ from gcs.mission_file.prose import _range_message
 from gcs.mission_file.schema import _VALIDATOR, FORMAT_VERSION, SCHEMA, _range_of
 from uavm_sitl.contracts.protocol.mission_items import MAX_ITEMS
 from uavm_sitl.contracts.yaml_document import first_violation
-from uavm_sitl.contracts.yaml_values import describe, looks_numeric, show
+from uavm_sitl.contracts.yaml_values import TYPE_NAMES, describe, looks_numeric, show
 
 _VALIDATOR_RANK = {"additionalProperties": 0, "maxProperties": 0, "type": 1}
 
@@ -95,9 +95,6 @@ def _unknown(key: str, allowed: Sequence[str], *, item: bool) -> str:
     return f"unknown key {key!r}{hint}; allowed: {', '.join(allowed)}"
 
 
-_TYPE_NAMES = {"number": "a number", "object": "a mapping", "array": "a list", "string": "text", "boolean": "true or false", "null": "nothing"}
-
-
 def _type_message(value: object, expected: object, path: DocPath) -> str:
     if len(path) == 2 and path[0] == "items":
         hint = f": write `- {value}: {{}}`" if isinstance(value, str) and value in KINDS else ""
@@ -105,7 +102,7 @@ def _type_message(value: object, expected: object, path: DocPath) -> str:
     if path == ("items",):
         return f"expected a list of items (each line starting with '- '), got {describe(value)}"
     names = [expected] if isinstance(expected, str) else list(expected)  # type: ignore[call-overload]
-    wanted = " or ".join(_TYPE_NAMES.get(str(n), str(n)) for n in names)
+    wanted = " or ".join(TYPE_NAMES.get(str(n), str(n)) for n in names)
     hint = ""
     if isinstance(value, str) and "number" in names and looks_numeric(value):
         exponent = "e" in value.lower() and "inf" not in value.lower()

@@ -6,11 +6,15 @@ Interface
 - :func:`describe` ``(value) -> str``: what a value is (``"the text 'x'"``, ``"a list"``, ``"nothing (null)"``).
 - :func:`kind_of` ``(value) -> str``: the kind only (``"a number"``, ``"a collection"``).
 - :func:`looks_numeric` ``(text) -> bool``: text that ``float`` reads (a number YAML 1.1 took for text).
+- :data:`TYPE_NAMES`: a JSON Schema ``type`` as "expected ..." writes it (``object``: ``a mapping``).
 """
 
 from __future__ import annotations
 
 import math
+
+TYPE_NAMES = {"number": "a number", "integer": "an integer", "object": "a mapping", "array": "a list",
+              "string": "text", "boolean": "true or false", "null": "nothing"}  # fmt: skip
 
 
 def show(value: object) -> str:

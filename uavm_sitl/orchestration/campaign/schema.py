@@ -21,7 +21,7 @@ from typing import Any
 import jsonschema
 
 from uavm_sitl.contracts.yaml_document import DocPath, first_violation, format_path
-from uavm_sitl.contracts.yaml_values import describe, looks_numeric
+from uavm_sitl.contracts.yaml_values import TYPE_NAMES, describe, looks_numeric
 from uavm_sitl.orchestration.campaign.document import CampaignFileError, Document
 from uavm_sitl.orchestration.scenarios import SCENARIOS
 
@@ -49,8 +49,6 @@ def _load_schema() -> dict[str, Any]:
 SCHEMA: Mapping[str, Any] = _load_schema()
 _VALIDATOR = jsonschema.Draft202012Validator(SCHEMA)
 _RANK = {"additionalProperties": 0, "type": 1}
-_TYPE_NAMES = {"number": "a number", "integer": "an integer", "object": "a mapping", "array": "a list",
-               "string": "text", "boolean": "true or false"}  # fmt: skip
 
 
 def schema_error(doc: Document) -> CampaignFileError | None:
@@ -75,7 +73,7 @@ def _explain(e: jsonschema.ValidationError, path: DocPath) -> tuple[DocPath, str
         return path + (key,), f"unknown key{hint}; allowed: {', '.join(allowed)}"
     if kind == "type":
         names = [e.validator_value] if isinstance(e.validator_value, str) else list(e.validator_value)
-        wanted = " or ".join(_TYPE_NAMES.get(str(n), str(n)) for n in names)
+        wanted = " or ".join(TYPE_NAMES.get(str(n), str(n)) for n in names)
         hint = ""
         if isinstance(value, str) and {"number", "integer"} & set(names) and looks_numeric(value):
             hint = " (YAML reads a number with an exponent as text unless it has a dot and a signed exponent: 1.0e+5)"
