@@ -33,6 +33,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
+from gcs.derived_file import derived_target
 from gcs.mcap_index import compact_chunk_index
 from gcs.recording import CHUNK_SIZE
 from uavm_sitl.contracts.errors import UavmError
@@ -161,12 +162,7 @@ def register(subparsers: Any, common: argparse.ArgumentParser) -> None:
 def run_recover(args: argparse.Namespace) -> int:
     source: Path = args.recording
     target: Path = args.out if args.out is not None else source.with_name(f"{source.stem}.recovered.mcap")
-    if not source.is_file():
-        raise UavmError(f"{source}: no such recording")
-    if target.exists() and target.resolve() == source.resolve():
-        raise UavmError(f"--out {target} is the recording itself; write the recovered file elsewhere")
-    if target.exists() and not args.force:
-        raise UavmError(f"{target} exists (--force to overwrite it)")
+    derived_target(source, target, args.force)
     try:
         done = recover(source, target)
     except OSError as exc:

@@ -4,7 +4,7 @@ Writes what :func:`gcs.view.replay.recording_rrd` makes of the recording (defaul
 the suffix ``.rrd``), then one line with the poses drawn and one line per part that is missing
 (a recording without its Zenoh part, a file cut by ``kill -9``: a partial view). Open it with
 ``rerun FILE.rrd``. Exit 2 with one line if RECORDING is not an MCAP file, FILE exists (without
-``--force``) or the Rerun SDK is not installed (the line says what to install).
+``--force``) or is RECORDING itself, or the Rerun SDK is not installed (the line says what to install).
 
 Interface: :func:`register` (the sub-command, registered by :mod:`gcs.cli`), :func:`run_rrd`.
 """
@@ -15,6 +15,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from gcs.derived_file import derived_target
 from uavm_sitl.contracts.errors import UavmError
 
 
@@ -37,10 +38,7 @@ def run_rrd(args: argparse.Namespace) -> int:
 
     source: Path = args.recording
     target: Path = args.out if args.out is not None else source.with_suffix(".rrd")
-    if not source.is_file():
-        raise UavmError(f"{source}: no such recording")
-    if target.exists() and not args.force:
-        raise UavmError(f"{target} exists (--force to overwrite it)")
+    derived_target(source, target, args.force)
     try:
         done = recording_rrd(source, target)
     except ViewUnavailable as exc:

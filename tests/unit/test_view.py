@@ -216,6 +216,11 @@ def test_the_rrd_command_writes_beside_the_recording_and_refuses_bad_input(tmp_p
     assert (tmp_path / "flight.rrd").is_file() and f"rerun {tmp_path / 'flight.rrd'}" in capsys.readouterr().out
     assert main(["rrd", str(recording)]) == 2
     assert capsys.readouterr().err.strip().endswith("exists (--force to overwrite it)")
+    before = recording.read_bytes()
+    for command in ("rrd", "recover"):  # --force never writes over the recording being read
+        assert main([command, str(recording), "--out", str(recording), "--force"]) == 2
+        assert capsys.readouterr().err.strip().endswith("is the recording itself; write it elsewhere")
+    assert recording.read_bytes() == before
     junk = tmp_path / "junk.mcap"
     junk.write_text("not an mcap file")
     assert main(["rrd", str(junk), "--out", str(tmp_path / "j.rrd")]) == 2
