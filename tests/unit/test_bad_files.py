@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import json
 import re
+import tracemalloc
 from collections.abc import Callable
 from pathlib import Path
 
@@ -362,8 +363,8 @@ def test_bad_recordings_are_refused(
 # --- hostile files: deep nesting and oversize, for every reader ---------------------------------------------
 # Issue 11: 1,000 '[' were a RecursionError of ~3,000 lines in firmware-sim --params, uavm-gcs mission upload and
 # --zenoh-auth; a 10 MB parameter file failed at its line 1 after 85 s. Each is now one line, exit 2, at once
-# (the wall bound is loose, for a shared machine: the refusals measured take milliseconds).
-REFUSE_WALL_S = 5.0
+# (measured as the memory the refusal traces: a full read or parse of the file would trace megabytes).
+REFUSE_PEAK_BYTES = 4 << 20
 BRACKETS = b"[" * 1000
 DEEP_YAML = b"{a: " * 1000 + b"1" + b"}" * 1000
 DEEP_BLOCK_YAML = b"".join(b"  " * i + b"a:\n" for i in range(100)) + b"  " * 100 + b"1\n"  # 10 KB
@@ -386,13 +387,22 @@ def _exit_code(run: Callable[[], int]) -> int:
 
 
 def _refused_quickly(capsys: pytest.CaptureFixture[str], run: Callable[[], int], path: Path, pattern: str) -> None:
-    import time
+    """Refused as ``_refused`` says, and at once: measured in memory, which is deterministic, not in wall time.
 
-    started = time.monotonic()
-    code = _exit_code(run)
-    elapsed = time.monotonic() - started
+    Reading the file whole, parsing it or building its nesting before refusing would trace
+    megabytes (the 10 MB parameter file: its text alone; the 256 MiB log: its size); a refusal
+    at the reader's cap or depth guard traces a few hundred kB. The second of two runs is traced.
+    """
+    _exit_code(run)  # once untraced: what the command imports on its first run is not the file's doing
+    capsys.readouterr()
+    tracemalloc.start()
+    try:
+        code = _exit_code(run)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
     _refused(capsys, code, path, pattern)
-    assert elapsed < REFUSE_WALL_S, f"refused after {elapsed:.1f} s"
+    assert peak < REFUSE_PEAK_BYTES, f"refused after tracing {peak} bytes"
 
 
 HOSTILE_YAML = [

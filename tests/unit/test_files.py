@@ -6,6 +6,7 @@ where they stop, that they stop only there, and what they count.
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 import pytest
@@ -35,6 +36,31 @@ def test_a_file_at_its_cap_reads_and_one_byte_more_is_refused(tmp_path: Path) ->
 def test_a_device_without_a_size_is_read_no_further_than_the_cap() -> None:
     with pytest.raises(FileLimitError, match=r"^more than 4096 bytes: a key has at most 4096 bytes$"):
         read_capped("/dev/zero", 4096, "a key")
+
+
+@pytest.mark.parametrize(("cap", "refused"), [(4 << 20, False), (2 << 20, True)])
+def test_a_fifo_is_read_in_blocks_up_to_its_cap(tmp_path: Path, cap: int, refused: bool) -> None:
+    """A FIFO says size 0: what it carries (3 MiB here, several READ_BLOCK_BYTES) is read on, never past the cap."""
+    import os
+    import threading
+
+    fifo, payload = tmp_path / "fifo", bytes(range(256)) * (12 << 10)
+
+    def write() -> None:
+        with open(fifo, "wb") as stream, contextlib.suppress(BrokenPipeError):
+            stream.write(payload)
+
+    os.mkfifo(fifo)
+    writer = threading.Thread(target=write)
+    writer.start()
+    try:
+        if refused:
+            with pytest.raises(FileLimitError, match=rf"^more than {cap} bytes: a key has at most {cap} bytes$"):
+                read_capped(fifo, cap, "a key")
+        else:
+            assert read_capped(fifo, cap, "a key") == payload
+    finally:
+        writer.join(timeout=10)
 
 
 def test_text_that_is_not_utf8_names_its_line(tmp_path: Path) -> None:

@@ -47,7 +47,7 @@ import os
 import re
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import yaml
 
@@ -62,6 +62,7 @@ RUN_FILE_BYTES = 64 * KIB
 INPUTS_FILE_BYTES = 256 * MIB
 INPUT_LINE_BYTES = 4 * KIB
 #: Collections inside collections, in any YAML or JSON file read (the deepest the project writes: 4).
+READ_BLOCK_BYTES = 1 * MIB  # what a FIFO or a device is read in, up to its cap
 MAX_NESTING = 32
 #: YAML values of one file, aliases counted as what they expand to.
 MAX_YAML_VALUES = 200_000
@@ -85,11 +86,31 @@ def read_capped(path: Path | str, limit: int, what: str) -> bytes:
     """
     with open(path, "rb") as stream:
         size = os.fstat(stream.fileno()).st_size  # 0 for a FIFO or a device
-        data = b"" if size > limit else stream.read(limit + 1)
+        data = b"" if size > limit else _read_at_most(stream, size, limit + 1)
         if size > limit or len(data) > limit:
             shown = str(size) if size > limit else f"more than {limit}"
             raise FileLimitError(f"{shown} bytes: {what} has at most {limit} bytes")
     return data
+
+
+def _read_at_most(stream: BinaryIO, size: int, count: int) -> bytes:
+    """Up to ``count`` bytes of ``stream``, whose size says ``size``.
+
+    ``read(count)`` would allocate ``count`` bytes at once (256 MiB for a log's cap, to read a
+    file of a few kB): read the size and one byte more, and only a FIFO, a device or a file
+    that grew goes on, in blocks.
+    """
+    data = stream.read(min(size + 1, count))
+    if len(data) <= size:
+        return data
+    parts, total = [data], len(data)
+    while total < count:
+        block = stream.read(min(READ_BLOCK_BYTES, count - total))
+        if not block:
+            break
+        parts.append(block)
+        total += len(block)
+    return b"".join(parts)
 
 
 def read_text_capped(path: Path | str, limit: int, what: str) -> str:
