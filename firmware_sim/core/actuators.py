@@ -37,9 +37,15 @@ data sheet's; the rotor's are estimates for a helicopter-type UAV of the paper's
 from __future__ import annotations
 
 import math
-from collections import deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from firmware_sim.core.jit import float_array, kernel
+
+Array = NDArray[np.float64]
 
 Rotor = tuple[float, float, float, float]  # (f_th N, tau_uav x, y, z N*m), body frame {f}
 
@@ -52,8 +58,6 @@ LWR4_JOINT_TORQUE_MAX: Mapping[str, float] = {
 MODEL_JOINT_AXES: tuple[str, ...] = ("A1", "A2", "A3", "A4", "A5", "A6")
 #: N*m, the torque limit of each of the model's joints a1..a6 (the URDF's effort limits agree).
 JOINT_TORQUE_MAX: tuple[float, ...] = tuple(LWR4_JOINT_TORQUE_MAX[axis] for axis in MODEL_JOINT_AXES)
-
-_ZERO_ROTOR: Rotor = (0.0, 0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -79,12 +83,20 @@ class ActuatorParams:
         )
 
 
-def _clip(x: float, limit: float) -> float:
-    return -limit if x < -limit else (limit if x > limit else x)
+# Layout of the packed parameters (Actuators.params_array) the kernels read.
+DELAY, LAG_GAIN, THRUST_MIN, THRUST_MAX, TORQUE_MAX, JOINT_MAX = 0, 1, 2, 3, 4, 7
+# Layout of the packed state (Actuators.state): primed (0/1), the rotor's lag state y (4), the delay line's head.
+PRIMED, ROTOR, HEAD = 0, 1, 5
+STATE_SIZE = 6
 
 
 class Actuators:
-    """The command path's state: the delay line and the rotor's lag state (Python floats)."""
+    """The command path's state: the delay line and the rotor's lag state, in arrays the compiled step shares.
+
+    ``state`` (:data:`STATE_SIZE`) and ``line`` (one row per queued step: rotor (4), joint torques)
+    are advanced by :func:`actuators_apply`, from this class or inside
+    :func:`firmware_sim.core.step_kernel.sensed_step`; ``params_array`` is :class:`ActuatorParams` packed.
+    """
 
     def __init__(self, params: ActuatorParams, dt: float) -> None:
         if params.thrust_min > params.thrust_max:
@@ -92,73 +104,102 @@ class Actuators:
         self.params = params
         tc = params.rotor_time_constant
         self.lag_gain = 1.0 if tc <= 0.0 else -math.expm1(-dt / tc)  # 1 - exp(-dT/tc)
-        self._line: deque[tuple[Rotor, Sequence[float]]] = deque()
-        self._rotor: Rotor = _ZERO_ROTOR  # the lag's state: what the rotor applies now
-        self._primed = False
-        self._preview: tuple[Rotor, Rotor] | None = None  # (acting command, its output) of this step's preview
-
-    def _saturate_rotor(self, u: Rotor) -> Rotor:
-        p = self.params
-        f, t0, t1, t2 = u
-        f = p.thrust_min if f < p.thrust_min else (p.thrust_max if f > p.thrust_max else f)
-        m0, m1, m2 = p.torque_max
-        return (f, _clip(t0, m0), _clip(t1, m1), _clip(t2, m2))
-
-    def _output(self, u: Rotor) -> Rotor:
-        """The rotor's output this step for the command ``u``: saturated, then lagged (the lag's next state).
-
-        :meth:`_saturate_rotor` written out, then y + (1 - exp(-dT/tc)) (u - y): it runs every step.
-        """
-        p = self.params
-        f, t0, t1, t2 = u
-        f = p.thrust_min if f < p.thrust_min else (p.thrust_max if f > p.thrust_max else f)
-        m0, m1, m2 = p.torque_max
-        t0 = -m0 if t0 < -m0 else (m0 if t0 > m0 else t0)
-        t1 = -m1 if t1 < -m1 else (m1 if t1 > m1 else t1)
-        t2 = -m2 if t2 < -m2 else (m2 if t2 > m2 else t2)
-        a = self.lag_gain
-        if a == 1.0:
-            return (f, t0, t1, t2)
-        y0, y1, y2, y3 = self._rotor
-        return (y0 + a * (f - y0), y1 + a * (t0 - y1), y2 + a * (t1 - y2), y3 + a * (t2 - y3))
-
-    def _prime(self, rotor: Rotor, joints: Sequence[float]) -> None:
-        """Steady state at the first command: the line full of it, the rotor applying it."""
-        self._line.extend([(rotor, joints)] * self.params.delay_steps)
-        self._rotor = self._saturate_rotor(rotor)
-        self._primed = True
+        joints = len(params.joint_torque_max)
+        self.params_array = np.array(
+            (params.delay_steps, self.lag_gain, params.thrust_min, params.thrust_max, *params.torque_max,
+             *params.joint_torque_max), dtype=float,
+        )  # fmt: skip
+        self.state = np.zeros(STATE_SIZE)
+        self.line = np.zeros((max(params.delay_steps, 1), 4 + joints))  # a ring of delay_steps rows (none used at 0)
+        self._out = np.empty(4 + joints)
 
     def preview_rotor(self, rotor: Rotor) -> Rotor:
         """What the rotor would apply in this step if this step's command were ``rotor`` (no state change).
 
         With a delay it does not depend on ``rotor`` at all: the command acting now was sent N steps ago.
         """
-        if not self._primed:
-            return self._saturate_rotor(rotor)
-        acting = self._line[0][0] if self._line else rotor
-        output = self._output(acting)
-        self._preview = (acting, output)  # with a delay, apply() sends the same command: no second pass
-        return output
+        out = self._out
+        actuators_preview(self.params_array, self.state, self.line, float_array(rotor), out)
+        f, t0, t1, t2 = out[:4].tolist()
+        return (f, t0, t1, t2)
 
     def apply(self, rotor: Rotor, joints: Sequence[float], armed: bool) -> tuple[Rotor, list[float]]:
         """Send this step's command; returns (rotor, joint torques a1..a6) acting on the plant during this step."""
-        if not self._primed:
-            self._prime(rotor if armed else _ZERO_ROTOR, joints)
-        line = self._line
-        if not armed:
-            rotor = _ZERO_ROTOR
-            if self._rotor != _ZERO_ROTOR or any(queued != _ZERO_ROTOR for queued, _ in line):
-                self._line = line = deque((_ZERO_ROTOR, queued_joints) for _, queued_joints in line)
-            self._rotor = _ZERO_ROTOR
-        if line:
-            line.append((rotor, joints))
-            rotor, joints = line.popleft()
+        out = self._out
+        actuators_apply(self.params_array, self.state, self.line, float_array(rotor), float_array(joints), armed, out)
+        f, t0, t1, t2 = out[:4].tolist()
+        return (f, t0, t1, t2), out[4:].tolist()
+
+
+@kernel
+def _saturated(params: Array, u: Array, out: Array) -> None:
+    """Step 2 of the module docstring: the rotor command ``u`` (4) within its limits, into ``out`` (4)."""
+    f = u[0]
+    lo, hi = params[THRUST_MIN], params[THRUST_MAX]
+    out[0] = lo if f < lo else (hi if f > hi else f)
+    for i in range(3):
+        t, m = u[1 + i], params[TORQUE_MAX + i]
+        out[1 + i] = -m if t < -m else (m if t > m else t)
+
+
+@kernel
+def _output(params: Array, state: Array, u: Array, out: Array) -> None:
+    """The rotor's output this step for the command ``u``: saturated, then lagged, y + (1 - exp(-dT/tc)) (u - y)."""
+    _saturated(params, u, out)
+    a = params[LAG_GAIN]
+    if a != 1.0:
+        for i in range(4):
+            y = state[ROTOR + i]
+            out[i] = y + a * (out[i] - y)
+
+
+@kernel
+def actuators_preview(params: Array, state: Array, line: Array, rotor: Array, out: Array) -> None:
+    """:meth:`Actuators.preview_rotor` on the packed arrays: the rotor's output (4) into ``out``, no state change."""
+    if state[PRIMED] == 0.0:
+        _saturated(params, rotor, out)
+    elif params[DELAY] > 0.0:
+        _output(params, state, line[int(state[HEAD]), 0:4], out)  # the command sent N steps ago acts now
+    else:
+        _output(params, state, rotor, out)
+
+
+@kernel
+def actuators_apply(
+    params: Array, state: Array, line: Array, rotor: Array, joints: Array, armed: bool, out: Array
+) -> None:
+    """Send this step's command (rotor (4), joint torques): what acts during this step into ``out`` (4 + joints).
+
+    Steps 1-3 of the module docstring, and the kill while disarmed; advances ``state`` and ``line``.
+    """
+    n, width = int(params[DELAY]), line.shape[1]
+    if state[PRIMED] == 0.0:  # steady state at the first command: the line full of it, the rotor applying it
+        for k in range(n):
+            for i in range(4):
+                line[k, i] = rotor[i] if armed else 0.0
+            line[k, 4:] = joints
         if armed:
-            preview = self._preview
-            if preview is not None and preview[0] is rotor:
-                self._rotor = preview[1]
-            else:
-                self._rotor = self._output(rotor)
-        self._preview = None
-        limits = self.params.joint_torque_max  # _clip per joint, inlined:
-        return self._rotor, [-m if t < -m else (m if t > m else t) for t, m in zip(joints, limits, strict=True)]
+            _saturated(params, rotor, state[ROTOR : ROTOR + 4])
+        state[PRIMED] = 1.0
+    acting = np.empty(width)
+    for i in range(4):
+        acting[i] = rotor[i] if armed else 0.0
+    acting[4:] = joints
+    if not armed:  # the kill: the rotor and its queued commands stop
+        state[ROTOR : ROTOR + 4] = 0.0
+        for k in range(n):
+            line[k, 0:4] = 0.0
+    if n > 0:  # append this step's command, take the one sent N steps ago
+        head = int(state[HEAD])
+        queued = line[head].copy()
+        line[head] = acting
+        acting = queued
+        state[HEAD] = (head + 1) % n
+    if armed:
+        _output(params, state, acting[0:4], out[0:4])
+        state[ROTOR : ROTOR + 4] = out[0:4]
+    else:
+        out[0:4] = 0.0
+    for i in range(width - 4):  # the joints' limits
+        t, m = acting[4 + i], params[JOINT_MAX + i]
+        out[4 + i] = -m if t < -m else (m if t > m else t)

@@ -62,14 +62,22 @@ def true_state(model: pin.Model, data: pin.Data, ee_frame_id: int, q: Array, v: 
     ``data`` is the truth's own (the controllers' sense() fills another with the estimate);
     its ``oMi`` afterwards hold the true joint placements (the ground clearance reads them).
     """
+    return true_kinematics(model, data, ee_frame_id, q, v)[0]
+
+
+def true_kinematics(
+    model: pin.Model, data: pin.Data, ee_frame_id: int, q: Array, v: Array
+) -> tuple[TruthState, Array, Array]:
+    """:func:`true_state`, with the arrays it is made of: gT_e (4x4) and the velocity of the origin of {e} in {g}."""
     pin.forwardKinematics(model, data, q, v)
-    ee = pin.updateFramePlacement(model, data, ee_frame_id)
-    v_e = pin.getFrameVelocity(model, data, ee_frame_id, pin.LOCAL_WORLD_ALIGNED).linear.tolist()
+    T_e = pin.updateFramePlacement(model, data, ee_frame_id).homogeneous
+    v_e_array = pin.getFrameVelocity(model, data, ee_frame_id, pin.LOCAL_WORLD_ALIGNED).linear
+    v_e = v_e_array.tolist()
     q_values, v_values = q.tolist(), v.tolist()
     x, y, z = q_values[:3]
     R_f = quaternion_rows(q_values[3:7])
-    (e00, e01, e02, e03), (e10, e11, e12, e13), (e20, e21, e22, e23), _ = ee.homogeneous.tolist()
-    return TruthState(
+    (e00, e01, e02, e03), (e10, e11, e12, e13), (e20, e21, e22, e23), _ = T_e.tolist()
+    state = TruthState(
         (x, y, z),
         R_f,
         (v_values[0], v_values[1], v_values[2]),
@@ -80,6 +88,7 @@ def true_state(model: pin.Model, data: pin.Data, ee_frame_id: int, q: Array, v: 
         ((e00, e01, e02), (e10, e11, e12), (e20, e21, e22)),
         (v_e[0], v_e[1], v_e[2]),
     )
+    return state, T_e, v_e_array
 
 
 def specific_force(ddq: Array, v: Array, R_f: Rows3, gravity: float) -> Vec3:

@@ -87,19 +87,24 @@ from firmware_sim.core.sensing import SensedChain
 from firmware_sim.core.sensors.readings import FailureMode, SensorKind, SensorReadings, Vec3
 from firmware_sim.core.step_kernel import (
     ARM_COMMAND,
+    COMMANDED,
     CONTACT,
     EE_WRENCH,
+    FLAGS_SIZE,
     OUT_SIZE,
+    OWN_MODEL,
     PC,
     PORTS,
+    SENSED_OUT_SIZE,
     TAU,
     TAU_B,
     UAV_COMMAND,
     advance,
     all_finite,
     ideal_step,
+    sensed_step,
 )
-from firmware_sim.core.truth import TruthState, sensor_truth, specific_force, true_state
+from firmware_sim.core.truth import TruthState, sensor_truth, specific_force, true_kinematics, true_state
 from uavm_sitl.contracts.errors import ScenarioError, SimulationError
 from uavm_sitl.contracts.geodesy import HOME_ALT_AMSL_M
 from uavm_sitl.contracts.rotations import mat3_T_vec, quaternion_rows
@@ -255,12 +260,12 @@ class Vehicle:
             quaternion = tuple(self.q[3:7].tolist())
             self.chain = SensedChain(params, self.dt, home_alt_amsl_m, truth, quaternion, estimate=self.sensing)  # type: ignore[arg-type]
 
-        # The ideal step runs as one compiled call (step_kernel.ideal_step); False runs the same laws
-        # one by one from Python, the way the sensed step does (the tests compare the two).
+        # The ideal step runs as one compiled call (step_kernel.ideal_step), the sensed one's control part too
+        # (step_kernel.sensed_step); False runs the same laws one by one from Python (the tests compare the two).
         self.fused = True
         # buffers of the compiled ideal step
-        self._flags = np.zeros(4)  # armed, gear contact, PO_OBS_GRAV, the controllers' own model
-        self._flags[3] = 0.0 if self.knowledge is None else 1.0
+        self._flags = np.zeros(FLAGS_SIZE)  # armed, gear contact, PO_OBS_GRAV, the controllers' own model, actuated
+        self._flags[OWN_MODEL] = 0.0 if self.knowledge is None else 1.0
         self._scalars = np.array((self.dt, self._mass))
         self._targets = np.zeros(10)  # r_f^des, yaw, x_e^des
         self._model_terms_buffer = np.zeros(15)  # the controllers' own g(q), ^f r_CoM/f
@@ -494,9 +499,88 @@ class Vehicle:
         self.time = self.step_count * dt
         return record
 
+    def _step_sensed(self, setpoint: VehicleSetpoint) -> StepRecord:
+        """:meth:`step` with the sensed chain: the chain in Python, then its control part as one compiled call.
+
+        :func:`~firmware_sim.core.step_kernel.sensed_step` runs between Pinocchio's kinematics of
+        the estimate and its ABA on the truth: the laws, the PO/PC against the actuators' preview,
+        the actuators, the port energies with the true flows and the environment on the true tool.
+        """
+        q, v, dt, chain, model = self.q, self.v, self.dt, self.chain, self._model
+        assert chain is not None
+        truth, T_e_true, v_e_true = true_kinematics(model, self._truth_data, self._ee_frame_id, q, v)
+        readings = chain.update(self.step_count, sensor_truth(self.time, truth, self._specific_force))
+        q_hat, v_hat = chain.controller_state()
+        estimator = chain.status()
+        jacobian, T_e, gravity, com_world = pinocchio_terms(model, self._ee_frame_id, self.data, q_hat)
+        ground, knowledge, flags, actuators = self.ground, self.knowledge, self._flags, self.actuators
+        gear = _NO_GROUND if ground is None else ground.contact(q[:3], np.array(truth.R_f), v[:3], v[3:6])
+        position = setpoint.uav.position
+        self._credit_setpoint_change(q_hat[:3], position)
+        if knowledge is not None:
+            g_q, com_f = knowledge.terms(q_hat, q_hat[:3], np.array(quaternion_rows(q_hat[3:7].tolist())))
+            self._model_terms_buffer[:12], self._model_terms_buffer[12:] = g_q, com_f
+        flags[0] = 1.0 if setpoint.armed else 0.0
+        flags[1] = 1.0 if gear.points_in_contact else 0.0
+        flags[2] = 1.0 if self.observe_gravity else 0.0
+        flags[4] = 0.0 if actuators is None else 1.0
+        targets = self._targets
+        targets[0:3], targets[3], targets[4:10] = position, setpoint.uav.yaw, setpoint.x_e
+        kind, environment = self._environment_arrays()
+        act = _NO_ACTUATORS if actuators is None else (actuators.params_array, actuators.state, actuators.line)
+        sensed, out = np.empty(SENSED_SIZE), np.empty(SENSED_OUT_SIZE)
+        sensed_step(
+            q_hat, v_hat, T_e, jacobian, gravity, com_world, self._model_terms_buffer, targets, flags, self._scalars,
+            self.uav_controller.gains_array(), self.uav_controller.memory, self.compliance.gains_array(),
+            self.port_z.state, self.port_w.state, act[0], act[1], act[2], kind, environment, self._energies,
+            self.dynamics.passive_damping(), v, T_e_true, v_e_true, sensed, out,
+        )  # fmt: skip
+        s = Sensed(sensed, jacobian, gravity)
+        a = self.dynamics.acceleration_under(q, v, out[TAU : TAU + 12], out[EE_WRENCH : EE_WRENCH + 6],
+                                             None if ground is None else gear.wrench)  # fmt: skip
+        q_next, v_next = self._advance(a)
+        # what the accelerometer reads over this step (zero-order hold)
+        self._specific_force = specific_force(self.dynamics.data.ddq, v, truth.R_f, self._gravity)
+        pc = out[PC : PC + 6].tolist()
+        record = StepRecord(
+            self.time,  # t
+            s,  # sensed
+            uav_command_of(out[UAV_COMMAND : UAV_COMMAND + 13]),  # uav
+            out.item(COMMANDED),  # f_th
+            out[COMMANDED + 1 : COMMANDED + 4],  # tau_uav
+            out[ARM_COMMAND : ARM_COMMAND + 6],  # tau_m
+            out.item(ARM_COMMAND + 18),  # spring_energy
+            pc[0],  # D_z_pc
+            pc[1],  # D_w_pc
+            pc[2],  # E_obs_z
+            pc[3],  # E_obs_w
+            pc[4] > 0.0,  # pc_z_active
+            pc[5] > 0.0,  # pc_w_active
+            out[CONTACT : CONTACT + 3],  # contact_force
+            PortEnergies(*out[PORTS : PORTS + 4].tolist()),  # ports
+            out[ARM_COMMAND + 12 : ARM_COMMAND + 18],  # eta_m
+            gear.wrench,  # ground_wrench
+            gear.points_in_contact > 0,  # gear_contact
+            gear.normal_force,  # gear_force
+            math.inf if ground is None else self._clearance(s, truth),  # arm_clearance
+            setpoint.armed,
+            truth,
+            readings,
+            estimator,
+            out.item(TAU_B + 2),  # f_th_applied
+            out[TAU_B + 3 : TAU_B + 6],  # tau_uav_applied
+            out[TAU_B + 6 : TAU_B + 12],  # tau_m_applied
+        )
+        self.q, self.v = q_next, v_next
+        self.step_count += 1
+        self.time = self.step_count * dt
+        return record
+
     def step(self, setpoint: VehicleSetpoint) -> StepRecord:
         """Advance the vehicle by one control period dT under ``setpoint``."""
-        if self.fused and self.actuators is None and not self.sensing:
+        if self.fused and self.sensing:
+            return self._step_sensed(setpoint)
+        if self.fused and self.actuators is None:
             return self._step_ideal(setpoint)
         dt = self.dt
         chain = self.chain
@@ -613,6 +697,7 @@ class Vehicle:
 
 
 _NO_GROUND = GearContact(np.zeros(6), 0.0, 0, 0.0, 0)  # read-only: shared by every step without a ground
+_NO_ACTUATORS = (np.zeros(13), np.zeros(6), np.zeros((1, 10)))  # sensed_step's actuator arrays, unread without actuators
 
 
 def _ground_start(
