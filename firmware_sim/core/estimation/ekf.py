@@ -182,16 +182,16 @@ class Estimator:
         if nav is None:
             return None
         if self._cached is None:
-            w, bg = self._w_held, nav.bg
-            gyro_bias = tuple(bg)
+            w = self._w_held
+            r, v, q, ba, bg = nav.values()
             self._cached = Estimate(
                 self._t_imu if self._t_imu is not None else self._now,
-                tuple(nav.r),  # type: ignore[arg-type]
-                nav.q,
-                tuple(nav.v),  # type: ignore[arg-type]
+                r,
+                q,
+                v,
                 (w[0] - bg[0], w[1] - bg[1], w[2] - bg[2]),
-                tuple(nav.ba),  # type: ignore[arg-type]
-                gyro_bias,  # type: ignore[arg-type]
+                ba,
+                bg,
             )
         return self._cached
 
