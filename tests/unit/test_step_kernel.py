@@ -80,6 +80,42 @@ def test_the_fused_step_flies_the_composed_laws(uavm: UavmModel, environment: st
         assert np.any(a[:, CONTACT_X] != 0.0)
 
 
+def _sensed_fields(record: StepRecord) -> np.ndarray:
+    assert record.truth is not None and record.tau_uav_applied is not None and record.tau_m_applied is not None
+    t = record.truth
+    return np.concatenate((
+        _fields(record), record.tau_uav_applied, record.tau_m_applied, t.r_f, t.v_f, t.w_f, t.qdot_m, t.r_e, t.v_e_world,
+    ))  # fmt: skip
+
+
+# the sensed chain through slow, delayed, saturating actuators, with no PO budget: the PCs act
+ACTUATED = {"SIM_SENSED": 1, "SIM_CTRL_DELAY": 3, "SIM_ROTOR_TC": 0.05, "SIM_THRUST_MAX": 540.0,
+            "SIM_THRUST_MIN": 500.0, "SIM_TORQUE_RP": 8.0, "PO_EZ0": 0.0, "PO_EW0": 0.0}  # fmt: skip
+
+
+def test_the_fused_sensed_step_flies_the_composed_laws(uavm: UavmModel) -> None:
+    fused, composed = _pair(uavm, ACTUATED, environment="wall")
+    push = VehicleSetpoint(UavSetpoint(np.array((0.0, 0.0, 0.2)), yaw=0.3), X_E_PUSH)
+    setpoints = [push] * 500 + [VehicleSetpoint(UavSetpoint(np.zeros(3)), X_E_PUSH, armed=False)] * 20 + [push] * 80
+    rows, applied, acting = [], [], []
+    for setpoint in setpoints:
+        a, b = fused.step(setpoint), composed.step(setpoint)
+        assert a.packed is None and a.estimator is not None and a.readings is not None
+        rows.append((_sensed_fields(a), _sensed_fields(b)))
+        if setpoint.armed:
+            applied.append((a.f_th, *a.tau_uav[:2].tolist(), a.f_th_applied, *a.tau_uav_applied[:2].tolist()))
+        acting.append((a.pc_z_active, a.pc_w_active, a.contact_force.item(0) != 0.0))
+    np.testing.assert_allclose([f for f, _ in rows], [c for _, c in rows], rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(np.concatenate((fused.q, fused.v)), np.concatenate((composed.q, composed.v)),
+                               rtol=1e-10, atol=1e-10)  # fmt: skip
+    assert all(np.any(acting, axis=0))  # both PCs acted, the true tool touched the wall
+    commanded, acted = np.array(applied)[:, :3], np.array(applied)[:, 3:]
+    assert np.any(commanded[:, 0] > 540.0) and np.any(commanded[:, 0] < 500.0)  # beyond the limits ...
+    assert np.any(np.abs(commanded[:, 1:]) > 8.0)
+    assert np.all(acted[:, 0] <= 540.0) and np.all(np.abs(acted[:, 1:]) <= 8.0)  # ... within
+    assert np.all(acted[:500, 0] >= 500.0)  # (re-armed, the rotor spins up through its lag)
+
+
 def test_the_fused_step_on_the_ground_holds_the_integrators(uavm: UavmModel) -> None:
     fused, composed = _pair(uavm, {}, ground=True, start="ground", sample_sensors=True)
     home = fused.q[:3].copy()

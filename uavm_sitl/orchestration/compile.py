@@ -6,7 +6,8 @@ scenario pays the compilation: without it, the first process to step a vehicle c
 (tens of seconds on a 2-core machine) and every process started meanwhile compiles too.
 It steps each kind of vehicle the project builds for a few steps, so every argument
 type the kernels see is compiled: the ideal and the sensed step, in the air and on the
-ground, with the controllers' own model, with exact sensor samples (the node's).
+ground, with the controllers' own model, with exact sensor samples (the node's), and the
+sensed step composed law by law (``Vehicle.fused = False``, what the tests compare against).
 """
 
 from __future__ import annotations
@@ -35,9 +36,12 @@ def compile_kernels() -> float:
         ({"SIM_SENSED": 1}, {"environment": "wall"}),
         ({"SIM_SENSED": 0}, {"ground": True, "start": "ground", "sample_sensors": True}),
         ({"SIM_SENSED": 1}, {"ground": True, "start": "ground"}),
+        ({"SIM_SENSED": 1}, {"environment": "wall", "fused": False}),  # the laws one by one (Actuators' own calls)
     ]
-    for overrides, options in kinds:
+    for overrides, given in kinds:
+        options = {key: value for key, value in given.items() if key != "fused"}
         vehicle = Vehicle(uavm, ParamSet(overrides), **options)  # type: ignore[arg-type]
+        vehicle.fused = bool(given.get("fused", True))
         setpoint = hover if not options.get("ground") else VehicleSetpoint(UavSetpoint(vehicle.q[:3].copy()), hover.x_e, armed=False)
         for _ in range(_STEPS):
             vehicle.step(setpoint)
