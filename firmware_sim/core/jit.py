@@ -3,8 +3,8 @@
 Why numba (and not Cython or C++ on Pinocchio's C++ API): the control laws stay the
 readable Python functions they are, with their equation-numbered docstrings, and the
 same function object runs compiled inside the fused step
-(:mod:`firmware_sim.core.step_kernel`) and from Python (the unit tests, the sensed
-path): there is no second copy of the law to keep equal. The Pinocchio calls stay in
+(:mod:`firmware_sim.core.step_kernel`) and from Python (the unit tests, the composed
+step, ``Vehicle.fused = False``): there is no second copy of the law to keep equal. The Pinocchio calls stay in
 Python, around one compiled call per step; a step is almost all small-vector
 arithmetic, which is what numba turns from ~100 Python operations into one call.
 

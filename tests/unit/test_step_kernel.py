@@ -1,8 +1,8 @@
-"""The compiled ideal step (firmware_sim.core.step_kernel) is the laws called one by one, fused.
+"""The compiled steps (firmware_sim.core.step_kernel: ideal and sensed) are the laws called one by one, fused.
 
-``Vehicle.fused = False`` runs the same step as the sensed path composes it: each law
-(kinematics, UAV controller, compliance, PO/PC, port energies, environment) called from
-Python. Both must fly the same trajectory to rounding, with the same records.
+``Vehicle.fused = False`` runs the same step composed: each law (kinematics, UAV controller,
+compliance, PO/PC, actuators, port energies, environment) called from Python. Both must fly the
+same trajectory to rounding, with the same records.
 """
 
 from __future__ import annotations
