@@ -98,7 +98,7 @@ from uavm_sitl.contracts.protocol.zenoh_schema import (
     key_of,
 )
 from uavm_sitl.contracts.rotations import mat3_vec, rows_quaternion
-from uavm_sitl.transport.zenoh_limits import listener_entries, queue_entries
+from uavm_sitl.transport.zenoh_limits import BLOCK_CLOSE_S, listener_entries, queue_entries
 from uavm_sitl.transport.zenoh_security import (
     VehicleAccess,
     apply,
@@ -128,9 +128,6 @@ LOG_EVERY_FAILURES = 1000
 PORT_ATTEMPTS = 5
 #: How long a peer waits for an explicit --zenoh-connect endpoint at startup (ms).
 CONNECT_TIMEOUT_MS = 3000
-#: How long one put may wait for a subscriber that does not keep up before zenoh closes the
-#: link to it (s of wall time; zenoh's default is 5 s).
-BLOCK_CLOSE_S = 60.0
 #: A flush that waited this long (s of wall time) is logged with ``block``: a subscriber is holding the vehicle back.
 SLOW_FLUSH_S = 0.5
 

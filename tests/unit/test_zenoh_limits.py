@@ -11,7 +11,14 @@ from firmware_sim.io.node import config_from_args
 from firmware_sim.io.zenoh_publisher import ZenohSettings, _config, check_settings
 from uavm_sitl.contracts.errors import UavmError
 from uavm_sitl.transport.router import router_settings
-from uavm_sitl.transport.zenoh_limits import ACCEPT_PENDING, ACCEPT_TIMEOUT_MS, listener_entries, nested, queue_entries
+from uavm_sitl.transport.zenoh_limits import (
+    ACCEPT_PENDING,
+    ACCEPT_TIMEOUT_MS,
+    BLOCK_CLOSE_S,
+    listener_entries,
+    nested,
+    queue_entries,
+)
 from uavm_sitl.transport.zenoh_security import apply, parse_access
 
 ACCESS = "vehicle: {user: v, password: pv}\nsubscribers: [{user: g, password: pg}]\n"
@@ -38,6 +45,8 @@ def test_the_router_carries_the_limits(access: str | None) -> None:
     conf = zenoh.Config.from_json5(json.dumps(settings))
     assert json.loads(conf.get_json("transport/unicast/accept_pending")) == ACCEPT_PENDING
     assert json.loads(conf.get_json("transport/link/tx/queue/congestion_control/drop/wait_before_drop")) == 0
+    # forwarding a BLOCK put waits as long as the vehicle's own put (zenoh's 5 s closed a stalled subscriber's link)
+    assert json.loads(conf.get_json("transport/link/tx/queue/congestion_control/block/wait_before_close")) == BLOCK_CLOSE_S * 1e6
     if access is not None:
         assert json.loads(conf.get_json("transport/auth/usrpwd/dictionary_file")) == "/tmp/d"
 

@@ -30,7 +30,7 @@ from types import FrameType
 from typing import Any
 
 from uavm_sitl.contracts.errors import UavmError
-from uavm_sitl.transport.zenoh_limits import listener_entries, nested, queue_entries
+from uavm_sitl.transport.zenoh_limits import BLOCK_CLOSE_S, listener_entries, nested, queue_entries
 from uavm_sitl.transport.zenoh_security import (
     VehicleAccess,
     dictionary_text,
@@ -66,13 +66,14 @@ def router_settings(listen: str, access: VehicleAccess | None, sysids: Iterable[
     """The router's configuration: open, or locked down for ``sysids`` by ``access`` (needs its ``vehicle:``).
 
     Either way with :mod:`~uavm_sitl.transport.zenoh_limits`: idle connections cannot keep
-    subscribers out, and forwarding a DROP sample to a slow subscriber never waits.
+    subscribers out, forwarding a DROP sample to a slow subscriber never waits, and forwarding
+    a BLOCK sample waits as long as the vehicle's own put may (:data:`BLOCK_CLOSE_S`).
     """
     if access is None:
         settings = open_router_settings(listen)
     else:
         settings = router_config(check_sysids(sysids), access, listen, dictionary_file)
-    return nested(settings, {**listener_entries(), **queue_entries()})
+    return nested(settings, {**listener_entries(), **queue_entries(BLOCK_CLOSE_S)})
 
 
 def write_config(out: Path, listen: str, access: VehicleAccess, sysids: Iterable[int]) -> tuple[Path, Path]:

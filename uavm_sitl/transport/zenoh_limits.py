@@ -20,7 +20,13 @@ Zenoh 1.x's defaults suit a well-behaved network, not a hostile or careless peer
   slow one. :func:`queue_entries` makes it 0: a DROP put never waits (nor
   do its fragments, whose waits are multiples of it).
   ``block/wait_before_close`` is how long a BLOCK put may wait before zenoh
-  closes the link to the subscriber that holds it (zenoh's default 5 s).
+  closes the link to the subscriber that holds it (zenoh's default 5 s); a
+  router forwarding a BLOCK put waits so too, on its forwarding thread.
+  :data:`BLOCK_CLOSE_S` raises it on the vehicle and on ``uavm-sitl router``
+  alike: with zenoh's default, a subscriber behind the router that stalled
+  7 s lost the rest of a burst in 2 runs of 6 (the router: "Unable to push
+  non droppable network message ... Closing transport!"); with 60 s, none
+  of 5 lost a sample.
 
 Interface: :func:`listener_entries`, :func:`queue_entries` (config path -> value, for
 :func:`uavm_sitl.transport.zenoh_security.apply`), :func:`nested` (the same into a
@@ -32,7 +38,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-__all__ = ["ACCEPT_PENDING", "ACCEPT_TIMEOUT_MS", "listener_entries", "nested", "queue_entries"]
+__all__ = ["ACCEPT_PENDING", "ACCEPT_TIMEOUT_MS", "BLOCK_CLOSE_S", "listener_entries", "nested", "queue_entries"]
 
 #: Connections a listener holds in zenoh's handshake at once (zenoh's default 100).
 ACCEPT_PENDING = 1000
@@ -40,6 +46,9 @@ ACCEPT_PENDING = 1000
 ACCEPT_TIMEOUT_MS = 3000
 #: How long a DROP put waits for room before it is dropped, us (zenoh's default 1000).
 WAIT_BEFORE_DROP_US = 0
+#: How long one BLOCK put (the vehicle's, or a router's forwarding of one) may wait for a subscriber that does
+#: not keep up before zenoh closes the link to it, s of wall time (zenoh's default 5 s).
+BLOCK_CLOSE_S = 60.0
 
 
 def listener_entries() -> dict[str, Any]:
