@@ -122,17 +122,23 @@ def expected_fields(record: StepRecord, step: int) -> dict[Kind, Fields]:
 
 
 # --- helpers ----------------------------------------------------------------------------------
-def collect(stream: TelemetryStream, done: Callable[[dict[Kind, list[Sample]]], bool]) -> dict[Kind, list[Sample]]:
-    """Samples by kind until ``done`` says enough (or the wall-clock safety net trips)."""
+def collect(stream: TelemetryStream, done: Callable[[dict[Kind, list[Sample]]], bool],
+            log: Callable[[], str] = str) -> dict[Kind, list[Sample]]:  # fmt: skip
+    """Samples by kind until ``done`` says enough, or none came for WALL_SAFETY_S (a stall; ``log()``'s tail says why).
+
+    The safety net is on progress, not on the whole collection: 10 s simulated at --speed max
+    are 40,000 samples, which took longer than WALL_SAFETY_S on the loaded 2-core machine.
+    """
     got: dict[Kind, list[Sample]] = {kind: [] for kind in Kind}
     deadline = time.monotonic() + WALL_SAFETY_S
     while not done(got):
-        assert time.monotonic() < deadline, f"stalled at {[len(v) for v in got.values()]} samples"
+        assert time.monotonic() < deadline, f"stalled at {[len(v) for v in got.values()]} samples; {log()[-800:]}"
         try:
             sample = stream.get(timeout=1.0)
         except TimeoutError:
             continue
         got[KIND_OF[type(sample)]].append(sample)
+        deadline = time.monotonic() + WALL_SAFETY_S
     return got
 
 
@@ -256,6 +262,11 @@ class _Vehicle:
                     return line.strip()
         raise AssertionError(f"firmware-sim did not become ready: {self.stop()[-2000:]}")
 
+    def log(self) -> str:
+        """Its stderr so far (whether --zenoh-wait saw the subscribers, for a stalled test)."""
+        self._stderr.seek(0)
+        return self._stderr.read()
+
     def stop(self) -> str:
         """Kill the process if it still runs; its stderr."""
         if self.proc.poll() is None:
@@ -297,7 +308,7 @@ def test_speed_1_publishes_every_step_in_its_own_put_with_the_vehicle_values() -
             with TelemetryStream(_endpoint(vehicle.ready_line), sysid) as stream:
                 sizes = _PayloadSizes(stream.session, sysid)
                 try:  # the first 5 s of simulation time on every key, from step 0
-                    got = collect(stream, lambda g: all(len(v) >= 5000 for v in g.values()))
+                    got = collect(stream, lambda g: all(len(v) >= 5000 for v in g.values()), vehicle.log)
                 finally:
                     sizes.close()
                 assert stream.errors == []
@@ -328,7 +339,7 @@ def test_held_by_zenoh_wait_the_vehicle_says_boot_and_starts_at_step_0_once_subs
         assert first is not None and first.get_type() == "HEARTBEAT", first
         assert first.system_status == mavutil.mavlink.MAV_STATE_BOOT
         with TelemetryStream(_endpoint(vehicle.ready_line), vehicle.sysid) as stream:
-            got = collect(stream, lambda g: all(len(v) >= 100 for v in g.values()))
+            got = collect(stream, lambda g: all(len(v) >= 100 for v in g.values()), vehicle.log)
         assert all(samples[0].step == 0 for samples in got.values()), {k: v[0] for k, v in got.items()}
         running = gcs.recv_match(type="HEARTBEAT", blocking=True, timeout=WALL_SAFETY_S,
                                  condition="HEARTBEAT.system_status != 0 and HEARTBEAT.system_status != 1")  # fmt: skip
@@ -408,7 +419,7 @@ def test_speed_max_batches_and_delivers_every_step_from_0_through_the_stop(route
                                "--zenoh-connect", router, *LOSSLESS)  # fmt: skip
             try:
                 assert vehicle.ready_line.endswith(f"; speed max; zenoh connect {router}")
-                got = collect(stream, lambda g: all(v and v[-1].step >= 9989 for v in g.values()))
+                got = collect(stream, lambda g: all(v and v[-1].step >= 9989 for v in g.values()), vehicle.log)
                 assert vehicle.proc.wait(timeout=WALL_SAFETY_S) == 0
             finally:
                 err = vehicle.stop()
