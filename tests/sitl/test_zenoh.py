@@ -16,6 +16,7 @@ can hang interpreter exit while a Python callback is declared).
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import re
 import select
@@ -54,6 +55,7 @@ from uavm_sitl.contracts.protocol.zenoh_schema import (
 )
 from uavm_sitl.contracts.rotations import mat3_vec, quaternion_rows, rows_quaternion
 from uavm_sitl.transport.ports import Layout, free_layout, udp_port_free
+from uavm_sitl.transport.router import router_settings
 from uavm_sitl.transport.zenoh_client import CHANNEL_PUTS, TelemetryStream, open_session, subscribe
 
 from .conftest import READY_TIMEOUT_S, WALL_SAFETY_S
@@ -282,15 +284,11 @@ class _Vehicle:
 
 @pytest.fixture
 def router() -> Iterator[str]:
-    """A zenoh router on a free loopback port (a Python session in router mode), its endpoint."""
+    """A zenoh router on a free loopback port (a Python session with ``uavm-sitl router``'s settings), its endpoint."""
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         endpoint = f"tcp/127.0.0.1:{s.getsockname()[1]}"
-    conf = zenoh.Config()
-    conf.insert_json5("mode", '"router"')
-    conf.insert_json5("listen/endpoints", f'["{endpoint}"]')
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    session = zenoh.open(conf)
+    session = zenoh.open(zenoh.Config.from_json5(json.dumps(router_settings(endpoint, None, (), ""))))
     try:
         yield endpoint
     finally:
