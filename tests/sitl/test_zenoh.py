@@ -16,6 +16,7 @@ can hang interpreter exit while a Python callback is declared).
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import re
 import select
@@ -54,6 +55,7 @@ from uavm_sitl.contracts.protocol.zenoh_schema import (
 )
 from uavm_sitl.contracts.rotations import mat3_vec, quaternion_rows, rows_quaternion
 from uavm_sitl.transport.ports import Layout, free_layout, udp_port_free
+from uavm_sitl.transport.router import router_settings
 from uavm_sitl.transport.zenoh_client import CHANNEL_PUTS, TelemetryStream, open_session, subscribe
 
 from .conftest import READY_TIMEOUT_S, WALL_SAFETY_S
@@ -122,17 +124,23 @@ def expected_fields(record: StepRecord, step: int) -> dict[Kind, Fields]:
 
 
 # --- helpers ----------------------------------------------------------------------------------
-def collect(stream: TelemetryStream, done: Callable[[dict[Kind, list[Sample]]], bool]) -> dict[Kind, list[Sample]]:
-    """Samples by kind until ``done`` says enough (or the wall-clock safety net trips)."""
+def collect(stream: TelemetryStream, done: Callable[[dict[Kind, list[Sample]]], bool],
+            log: Callable[[], str] = str) -> dict[Kind, list[Sample]]:  # fmt: skip
+    """Samples by kind until ``done`` says enough, or none came for WALL_SAFETY_S (a stall; ``log()``'s tail says why).
+
+    The safety net is on progress, not on the whole collection: 10 s simulated at --speed max
+    are 40,000 samples, which took longer than WALL_SAFETY_S on the loaded 2-core machine.
+    """
     got: dict[Kind, list[Sample]] = {kind: [] for kind in Kind}
     deadline = time.monotonic() + WALL_SAFETY_S
     while not done(got):
-        assert time.monotonic() < deadline, f"stalled at {[len(v) for v in got.values()]} samples"
+        assert time.monotonic() < deadline, f"stalled at {[len(v) for v in got.values()]} samples; {log()[-800:]}"
         try:
             sample = stream.get(timeout=1.0)
         except TimeoutError:
             continue
         got[KIND_OF[type(sample)]].append(sample)
+        deadline = time.monotonic() + WALL_SAFETY_S
     return got
 
 
@@ -256,6 +264,11 @@ class _Vehicle:
                     return line.strip()
         raise AssertionError(f"firmware-sim did not become ready: {self.stop()[-2000:]}")
 
+    def log(self) -> str:
+        """Its stderr so far (whether --zenoh-wait saw the subscribers, for a stalled test)."""
+        self._stderr.seek(0)
+        return self._stderr.read()
+
     def stop(self) -> str:
         """Kill the process if it still runs; its stderr."""
         if self.proc.poll() is None:
@@ -271,15 +284,11 @@ class _Vehicle:
 
 @pytest.fixture
 def router() -> Iterator[str]:
-    """A zenoh router on a free loopback port (a Python session in router mode), its endpoint."""
+    """A zenoh router on a free loopback port (a Python session with ``uavm-sitl router``'s settings), its endpoint."""
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         endpoint = f"tcp/127.0.0.1:{s.getsockname()[1]}"
-    conf = zenoh.Config()
-    conf.insert_json5("mode", '"router"')
-    conf.insert_json5("listen/endpoints", f'["{endpoint}"]')
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    session = zenoh.open(conf)
+    session = zenoh.open(zenoh.Config.from_json5(json.dumps(router_settings(endpoint, None, (), ""))))
     try:
         yield endpoint
     finally:
@@ -297,7 +306,7 @@ def test_speed_1_publishes_every_step_in_its_own_put_with_the_vehicle_values() -
             with TelemetryStream(_endpoint(vehicle.ready_line), sysid) as stream:
                 sizes = _PayloadSizes(stream.session, sysid)
                 try:  # the first 5 s of simulation time on every key, from step 0
-                    got = collect(stream, lambda g: all(len(v) >= 5000 for v in g.values()))
+                    got = collect(stream, lambda g: all(len(v) >= 5000 for v in g.values()), vehicle.log)
                 finally:
                     sizes.close()
                 assert stream.errors == []
@@ -328,7 +337,7 @@ def test_held_by_zenoh_wait_the_vehicle_says_boot_and_starts_at_step_0_once_subs
         assert first is not None and first.get_type() == "HEARTBEAT", first
         assert first.system_status == mavutil.mavlink.MAV_STATE_BOOT
         with TelemetryStream(_endpoint(vehicle.ready_line), vehicle.sysid) as stream:
-            got = collect(stream, lambda g: all(len(v) >= 100 for v in g.values()))
+            got = collect(stream, lambda g: all(len(v) >= 100 for v in g.values()), vehicle.log)
         assert all(samples[0].step == 0 for samples in got.values()), {k: v[0] for k, v in got.items()}
         running = gcs.recv_match(type="HEARTBEAT", blocking=True, timeout=WALL_SAFETY_S,
                                  condition="HEARTBEAT.system_status != 0 and HEARTBEAT.system_status != 1")  # fmt: skip
@@ -408,7 +417,7 @@ def test_speed_max_batches_and_delivers_every_step_from_0_through_the_stop(route
                                "--zenoh-connect", router, *LOSSLESS)  # fmt: skip
             try:
                 assert vehicle.ready_line.endswith(f"; speed max; zenoh connect {router}")
-                got = collect(stream, lambda g: all(v and v[-1].step >= 9989 for v in g.values()))
+                got = collect(stream, lambda g: all(v and v[-1].step >= 9989 for v in g.values()), vehicle.log)
                 assert vehicle.proc.wait(timeout=WALL_SAFETY_S) == 0
             finally:
                 err = vehicle.stop()
