@@ -66,6 +66,12 @@ def test_user_errors_exit_2_with_one_line(tmp_path: Path, args: tuple[str, ...],
     assert "Traceback" not in out.stderr and len(out.stderr.strip().splitlines()) == 1
 
 
+def test_bench_vehicle_set_refuses_a_bad_parameter_before_it_runs() -> None:
+    out = _cli("bench", "--vehicle", "--vehicle-set", "NOPE=1")
+    assert out.returncode == 2
+    assert "unknown parameter 'NOPE'" in out.stderr and len(out.stderr.strip().splitlines()) == 1
+
+
 def test_bench_reports_step_floor_ratio_and_rtf() -> None:
     out = _cli("bench", "--json", "--steps", "200", "--repeats", "1")
     assert out.returncode == 0, out.stderr

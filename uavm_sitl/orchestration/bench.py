@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import statistics
 import time
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -117,7 +118,7 @@ def bench_core(steps: int = 3000, repeats: int = 5) -> dict[str, Any]:
     }
 
 
-def bench_vehicle(sim_seconds: float = 20.0, runs: int = 3) -> dict[str, Any]:
+def bench_vehicle(sim_seconds: float = 20.0, runs: int = 3, overrides: Sequence[str] = ()) -> dict[str, Any]:
     """Real-time factor of ``firmware-sim --speed max`` with its telemetry going to listening sockets.
 
     Each run starts a fresh vehicle process for ``sim_seconds`` of simulation
@@ -125,16 +126,18 @@ def bench_vehicle(sim_seconds: float = 20.0, runs: int = 3) -> dict[str, Any]:
     the process reports on exit. The median of ``runs`` is returned with each run,
     then two vehicles started together (each with its own ports and listeners): each
     one's factor over the lone median says what a second vehicle costs on this machine.
+    ``overrides`` (``KEY=VALUE``, ``uavm-sitl bench --vehicle-set``) go to every vehicle as ``--set``,
+    e.g. ``SIM_SENSED=0`` for the ideal sensing (the vehicle's default is 1, the sensed chain).
     """
-    factors = [_vehicle_runs(sim_seconds, 1)[0] for _ in range(runs)]
+    factors = [_vehicle_runs(sim_seconds, 1, overrides)[0] for _ in range(runs)]
     lone = statistics.median(factors)
-    pair = _vehicle_runs(sim_seconds, 2)
+    pair = _vehicle_runs(sim_seconds, 2, overrides)
     return {"vehicle_real_time_factor": round(lone, 2), "vehicle_runs": factors, "vehicle_sim_seconds": sim_seconds,
             "two_vehicles_real_time_factors": pair,
             "two_vehicles_over_lone": [round(f / lone, 3) for f in pair]}  # fmt: skip
 
 
-def _vehicle_runs(sim_seconds: float, count: int) -> list[float]:
+def _vehicle_runs(sim_seconds: float, count: int, overrides: Sequence[str] = ()) -> list[float]:
     """Start ``count`` vehicles at once, each on its own free ports with two listening sockets; their factors."""
     import re
     import socket
@@ -154,7 +157,7 @@ def _vehicle_runs(sim_seconds: float, count: int) -> list[float]:
                 sock.bind(("127.0.0.1", port))
                 listeners.append(sock)
             cmd = [sys.executable, "-m", "firmware_sim.io.node", *layout.args(), "--speed", "max",
-                   "--duration", str(sim_seconds)]  # fmt: skip
+                   "--duration", str(sim_seconds), *(a for item in overrides for a in ("--set", item))]  # fmt: skip
             err = tempfile.TemporaryFile(mode="w+")  # noqa: SIM115 (closed in the finally: one per vehicle)
             processes.append((subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err), err))
         factors = []

@@ -3,7 +3,7 @@
     uavm-sitl model                         the shipped URDF: path, mass, CoM, joint limits
     uavm-sitl params [--json]               the parameter registry: units, bounds, what a change in flight rebuilds
     uavm-sitl scenario NAME [--out DIR] [--duration S] [--set KEY=VALUE ...]
-    uavm-sitl bench [--json] [--steps N] [--vehicle] [--vehicle-view] [--vehicle-seconds S] [--vehicle-runs N]
+    uavm-sitl bench [--json] [--steps N] [--vehicle] [--vehicle-view] [--vehicle-seconds S] [--vehicle-runs N] [--vehicle-set K=V]
     uavm-sitl demo [--speed X|max] [--sensed]
     uavm-sitl soak [--sim-s S] [--seed N] [--env ENV] [--out DIR] [--window-s S] [--json FILE] [--shards K [--address ADDR]]
     uavm-sitl router [--listen EP] [--zenoh-auth FILE [--sysid N ...]] [--write-config DIR]
@@ -59,6 +59,9 @@ def _build_parser() -> argparse.ArgumentParser:
     p_bench.add_argument("--vehicle", action="store_true", help="also time firmware-sim --speed max (MAVLink + Zenoh)")
     p_bench.add_argument("--vehicle-seconds", type=float, default=20.0, help="simulated seconds per vehicle run (default 20)")
     p_bench.add_argument("--vehicle-runs", type=int, default=3, help="vehicle runs; the median is reported (default 3)")
+    p_bench.add_argument("--vehicle-set", action="append", default=[], metavar="KEY=VALUE",
+                         help="a parameter of the vehicle in --vehicle (repeatable), e.g. SIM_SENSED=0 for the ideal "
+                         "sensing (its default is the sensed chain)")  # fmt: skip
     sub.add_parser("compile", help="compile the control step's kernels into numba's cache (make setup runs it once)")
     p_bench.add_argument("--vehicle-view", action="store_true",
                          help="also time the vehicle with uavm-gcs view --web attached against without (and count the "
@@ -251,9 +254,11 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         raise UavmError("--vehicle-seconds must be >= 1 and --vehicle-runs >= 1")
     if not 1.0 <= args.view_rate <= 60.0:
         raise UavmError(f"--view-rate must be 1..60 Hz, got {args.view_rate}")
+    if args.vehicle_set:
+        ParamSet().update(parse_assignments(args.vehicle_set))  # a bad name or value fails before anything runs
     result = bench_core(steps=args.steps, repeats=args.repeats)
     if args.vehicle:
-        result |= bench_vehicle(args.vehicle_seconds, args.vehicle_runs)
+        result |= bench_vehicle(args.vehicle_seconds, args.vehicle_runs, args.vehicle_set)
     if args.vehicle_view:
         result |= bench_vehicle_view(args.vehicle_seconds, args.vehicle_runs, args.view_rate)
     if args.json:

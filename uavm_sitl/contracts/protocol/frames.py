@@ -105,21 +105,25 @@ def yaw_enu_from_ned(yaw_ned: float) -> float:
 # --- quaternions ----------------------------------------------------------------
 def quaternion_from_matrix(rotation: ArrayLike) -> Quat:
     """Unit quaternion (w, x, y, z), w >= 0, of a rotation matrix (Shepperd's method)."""
-    m = _matrix(rotation)
-    trace = m[0, 0] + m[1, 1] + m[2, 2]
-    candidates = (trace, m[0, 0], m[1, 1], m[2, 2])
-    k = int(np.argmax(candidates))
+    return _quaternion_of_rows(_matrix(rotation).tolist())
+
+
+def _quaternion_of_rows(m: Sequence[Sequence[float]]) -> Quat:
+    """:func:`quaternion_from_matrix` of a matrix given by its rows (floats: no numpy per telemetry message)."""
+    trace = m[0][0] + m[1][1] + m[2][2]
+    candidates = (trace, m[0][0], m[1][1], m[2][2])
+    k = candidates.index(max(candidates))  # the first of equal largest, as numpy's argmax
     if k == 0:
         s = 2.0 * math.sqrt(1.0 + trace)
-        q = (0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s)
+        q = (0.25 * s, (m[2][1] - m[1][2]) / s, (m[0][2] - m[2][0]) / s, (m[1][0] - m[0][1]) / s)
     else:
         i, j, n = (k - 1, k % 3, (k + 1) % 3)
-        s = 2.0 * math.sqrt(1.0 + m[i, i] - m[j, j] - m[n, n])
+        s = 2.0 * math.sqrt(1.0 + m[i][i] - m[j][j] - m[n][n])
         v = [0.0, 0.0, 0.0]
         v[i] = 0.25 * s
-        v[j] = (m[j, i] + m[i, j]) / s
-        v[n] = (m[n, i] + m[i, n]) / s
-        q = ((m[n, j] - m[j, n]) / s, v[0], v[1], v[2])
+        v[j] = (m[j][i] + m[i][j]) / s
+        v[n] = (m[n][i] + m[i][n]) / s
+        q = ((m[n][j] - m[j][n]) / s, v[0], v[1], v[2])
     return _canonical(q)
 
 
@@ -170,13 +174,24 @@ class AttitudeQuaternionFields:
 
 def attitude_fields(r_enu_flu: ArrayLike, omega_flu: Sequence[float]) -> AttitudeFields:
     """ATTITUDE payload from the simulator's attitude ``gR_f`` and body angular velocity ``w_f`` (FLU)."""
-    roll, pitch, yaw = rpy_angles(ned_frd_from_enu_flu(r_enu_flu).tolist())
+    roll, pitch, yaw = rpy_angles(_ned_frd_rows(r_enu_flu))
     p, q, r = frd_from_flu(omega_flu)
     return AttitudeFields(roll, pitch, yaw, p, q, r)
 
 
 def attitude_quaternion_fields(r_enu_flu: ArrayLike, omega_flu: Sequence[float]) -> AttitudeQuaternionFields:
     """ATTITUDE_QUATERNION payload from ``gR_f`` and ``w_f`` (FLU)."""
-    w, x, y, z = quaternion_from_matrix(ned_frd_from_enu_flu(r_enu_flu))
+    w, x, y, z = _quaternion_of_rows(_ned_frd_rows(r_enu_flu))
     p, q, r = frd_from_flu(omega_flu)
     return AttitudeQuaternionFields(w, x, y, z, p, q, r)
+
+
+def _ned_frd_rows(r_enu_flu: ArrayLike) -> tuple[Vec3, Vec3, Vec3]:
+    """The rows of :func:`ned_frd_from_enu_flu`: swap the first two rows, negate the last row and the last two columns.
+
+    The same values as the two matrix products (each element is one signed element of
+    ``r_enu_flu``), computed on floats since telemetry builds it at 50 Hz per link; ``+ 0.0``
+    makes an exact zero +0.0, as the products' sums of zero terms give it.
+    """
+    (a, b, c), (d, e, f), (g, h, i) = _matrix(r_enu_flu).tolist()
+    return (d + 0.0, -e + 0.0, -f + 0.0), (a + 0.0, -b + 0.0, -c + 0.0), (-g + 0.0, h + 0.0, i + 0.0)
