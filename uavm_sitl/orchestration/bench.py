@@ -73,6 +73,7 @@ def _time_recorded(vehicle: Vehicle, setpoint: VehicleSetpoint, steps: int) -> f
     return (time.perf_counter() - started) / steps
 
 
+VEHICLE_WAIT_S = 60.0  # s (wall): how long a benched vehicle waits for its Zenoh subscriber
 CHUNKS = 10  # each repeat alternates the four timings in this many slices, so a change of load hits all alike
 
 
@@ -119,26 +120,63 @@ def bench_core(steps: int = 3000, repeats: int = 5) -> dict[str, Any]:
 
 
 def bench_vehicle(sim_seconds: float = 20.0, runs: int = 3, overrides: Sequence[str] = ()) -> dict[str, Any]:
-    """Real-time factor of ``firmware-sim --speed max`` with its telemetry going to listening sockets.
+    """Real-time factor of ``firmware-sim --speed max`` with its telemetry going to listening sockets and Zenoh.
 
-    Each run starts a fresh vehicle process for ``sim_seconds`` of simulation
-    time; the factor is the simulation time over the wall time of its loop, as
-    the process reports on exit. The median of ``runs`` is returned with each run,
-    then two vehicles started together (each with its own ports and listeners): each
-    one's factor over the lone median says what a second vehicle costs on this machine.
+    Each run starts a fresh vehicle process for ``sim_seconds`` of simulation time, with
+    its MAVLink links sending to two listening sockets and a Zenoh subscriber on all its
+    keys (``--zenoh-wait`` holds its first step until the subscriber is there, so every
+    record from seq 0 can be counted); the factor is the simulation time over the wall
+    time of its loop, as the process reports on exit. The median of ``runs`` is returned
+    with each run, then two vehicles started together (each with its own ports, listeners
+    and subscriber): each one's factor over the lone median says what a second vehicle
+    costs on this machine. ``vehicle_zenoh_records_lost``: the records missing in the
+    subscribers' sequence numbers, over every key and run.
     ``overrides`` (``KEY=VALUE``, ``uavm-sitl bench --vehicle-set``) go to every vehicle as ``--set``,
     e.g. ``SIM_SENSED=0`` for the ideal sensing (the vehicle's default is 1, the sensed chain).
     """
-    factors = [_vehicle_runs(sim_seconds, 1, overrides)[0] for _ in range(runs)]
+    lone_runs = [_vehicle_runs(sim_seconds, 1, overrides, subscribe=True)[0] for _ in range(runs)]
+    factors = [factor for factor, _ in lone_runs]
     lone = statistics.median(factors)
-    pair = _vehicle_runs(sim_seconds, 2, overrides)
+    pair_runs = _vehicle_runs(sim_seconds, 2, overrides, subscribe=True)
+    pair = [factor for factor, _ in pair_runs]
+    lost = sum(missing for _, missing in lone_runs + pair_runs)
     return {"vehicle_real_time_factor": round(lone, 2), "vehicle_runs": factors, "vehicle_sim_seconds": sim_seconds,
             "two_vehicles_real_time_factors": pair,
-            "two_vehicles_over_lone": [round(f / lone, 3) for f in pair]}  # fmt: skip
+            "two_vehicles_over_lone": [round(f / lone, 3) for f in pair],
+            "vehicle_zenoh_records_lost": lost}  # fmt: skip
 
 
-def _vehicle_runs(sim_seconds: float, count: int, overrides: Sequence[str] = ()) -> list[float]:
-    """Start ``count`` vehicles at once, each on its own free ports with two listening sockets; their factors."""
+def _step_s(overrides: Sequence[str]) -> float:
+    """SIM_DT (s) the vehicles run with: the registry's default or the override's."""
+    chosen = [item.split("=", 1)[1] for item in overrides if item.split("=", 1)[0].strip() == "SIM_DT"]
+    return float(chosen[-1]) if chosen else float(ParamSet()["SIM_DT"])
+
+
+class _RecordCounter:
+    """Counts a vehicle's Zenoh records per key and the records missing in their sequence numbers."""
+
+    def __init__(self) -> None:
+        self._next: dict[type, int] = {}
+        self.missing = 0
+
+    def __call__(self, sample: Any) -> None:
+        kind = type(sample)
+        expected = self._next.get(kind, 0)
+        self.missing += max(0, sample.seq - expected)
+        self._next[kind] = sample.seq + 1
+
+    def lost(self, steps: int) -> int:
+        """Missing records, the ones after the last received included (each key has one record per step)."""
+        return self.missing + sum(max(0, steps - received) for received in self._next.values())
+
+
+def _vehicle_runs(
+    sim_seconds: float, count: int, overrides: Sequence[str] = (), subscribe: bool = False
+) -> list[tuple[float, int]]:
+    """Start ``count`` vehicles at once, each on its own free ports with two listening sockets; (factor, records lost) each.
+
+    ``subscribe``: a Zenoh subscriber on each vehicle's keys (records lost: 0 without).
+    """
     import re
     import socket
     import subprocess
@@ -146,8 +184,9 @@ def _vehicle_runs(sim_seconds: float, count: int, overrides: Sequence[str] = ())
     import tempfile
 
     from uavm_sitl.transport.ports import free_layout
+    from uavm_sitl.transport.zenoh_client import Subscription
 
-    listeners, processes = [], []
+    listeners, processes, subscriptions = [], [], []
     try:
         for _ in range(count):
             layout = free_layout()
@@ -157,20 +196,34 @@ def _vehicle_runs(sim_seconds: float, count: int, overrides: Sequence[str] = ())
                 sock.bind(("127.0.0.1", port))
                 listeners.append(sock)
             cmd = [sys.executable, "-m", "firmware_sim.io.node", *layout.args(), "--speed", "max",
-                   "--duration", str(sim_seconds), *(a for item in overrides for a in ("--set", item))]  # fmt: skip
+                   "--duration", str(sim_seconds), *(a for item in overrides for a in ("--set", item)),
+                   *(("--zenoh-wait", str(VEHICLE_WAIT_S)) if subscribe else ())]  # fmt: skip
             err = tempfile.TemporaryFile(mode="w+")  # noqa: SIM115 (closed in the finally: one per vehicle)
-            processes.append((subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err), err))
-        factors = []
-        for process, err in processes:
+            process = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=err, text=True)
+            processes.append((process, err))
+            if subscribe:
+                assert process.stdout is not None
+                process.stdout.readline()  # the readiness line: its Zenoh peer listens
+                counter = _RecordCounter()
+                subscriptions.append((Subscription(layout.zenoh_endpoint, layout.system_id, counter), counter))
+        results = []
+        for index, (process, err) in enumerate(processes):
             code = process.wait(timeout=600)
             err.seek(0)
             log = err.read()
             match = re.search(r"real-time factor ([0-9.]+)", log)
             if code != 0 or match is None:
                 raise RuntimeError(f"firmware-sim failed (exit {code}): {log.strip()[-500:]}")
-            factors.append(float(match.group(1)))
-        return factors
+            lost = 0
+            if subscribe:
+                subscription, counter = subscriptions[index]
+                subscription.close()  # after the vehicle's exit: it flushed every record
+                lost = counter.lost(round(sim_seconds / _step_s(overrides)))
+            results.append((float(match.group(1)), lost))
+        return results
     finally:
+        for subscription, _ in subscriptions:
+            subscription.close()
         for process, err in processes:
             if process.poll() is None:
                 process.kill()
@@ -182,7 +235,7 @@ def _vehicle_runs(sim_seconds: float, count: int, overrides: Sequence[str] = ())
 
 def _vehicle_run(sim_seconds: float) -> float:
     """One lone vehicle's real-time factor (:func:`_vehicle_runs` with one vehicle)."""
-    return _vehicle_runs(sim_seconds, 1)[0]
+    return _vehicle_runs(sim_seconds, 1)[0][0]
 
 
 def bench_vehicle_view(sim_seconds: float = 20.0, runs: int = 3, rate_hz: float = 30.0) -> dict[str, Any]:

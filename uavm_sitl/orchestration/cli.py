@@ -267,7 +267,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         if args.vehicle:
             runs = ", ".join(f"{f:.2f}" for f in result["vehicle_runs"])
             print(f"firmware-sim --speed max (MAVLink + Zenoh): real-time factor {result['vehicle_real_time_factor']:.1f}"
-                  f"  (median of {runs})")
+                  f"  (median of {runs}); Zenoh records lost by its subscriber {result['vehicle_zenoh_records_lost']}")
             pair = ", ".join(f"{f:.2f}" for f in result["two_vehicles_over_lone"])
             print(f"two vehicles at once: each at {pair} of a lone vehicle's real-time factor")
         if args.vehicle_view:
