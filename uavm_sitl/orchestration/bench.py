@@ -127,22 +127,28 @@ def bench_vehicle(sim_seconds: float = 20.0, runs: int = 3, overrides: Sequence[
     keys (``--zenoh-wait`` holds its first step until the subscriber is there, so every
     record from seq 0 can be counted); the factor is the simulation time over the wall
     time of its loop, as the process reports on exit. The median of ``runs`` is returned
-    with each run, then two vehicles started together (each with its own ports, listeners
-    and subscriber): each one's factor over the lone median says what a second vehicle
-    costs on this machine. ``vehicle_zenoh_records_lost``: the records missing in the
-    subscribers' sequence numbers, over every key and run.
+    with each run. Then two vehicles started together, each with its own ports and listeners:
+    each one's factor over a lone one's, both without a subscriber (``two_vehicles_over_lone``),
+    says what a second vehicle costs on this machine; ``two_subscribed_vehicles_over_lone`` is the
+    same with a subscriber each (on two cores, two vehicles' Zenoh threads and this process's
+    subscribers share the cores with the two loops). ``vehicle_zenoh_records_lost``: the records
+    missing in the subscribers' sequence numbers, over every key and run.
     ``overrides`` (``KEY=VALUE``, ``uavm-sitl bench --vehicle-set``) go to every vehicle as ``--set``,
     e.g. ``SIM_SENSED=0`` for the ideal sensing (the vehicle's default is 1, the sensed chain).
     """
     lone_runs = [_vehicle_runs(sim_seconds, 1, overrides, subscribe=True)[0] for _ in range(runs)]
     factors = [factor for factor, _ in lone_runs]
     lone = statistics.median(factors)
-    pair_runs = _vehicle_runs(sim_seconds, 2, overrides, subscribe=True)
-    pair = [factor for factor, _ in pair_runs]
-    lost = sum(missing for _, missing in lone_runs + pair_runs)
+    # the second vehicle's cost: lone and two at once compared as the vehicle runs when nobody subscribes
+    bare = statistics.median(_vehicle_runs(sim_seconds, 1, overrides)[0][0] for _ in range(runs))
+    pair = [factor for factor, _ in _vehicle_runs(sim_seconds, 2, overrides)]
+    pair_subscribed = _vehicle_runs(sim_seconds, 2, overrides, subscribe=True)
+    lost = sum(missing for _, missing in lone_runs + pair_subscribed)
     return {"vehicle_real_time_factor": round(lone, 2), "vehicle_runs": factors, "vehicle_sim_seconds": sim_seconds,
+            "vehicle_unsubscribed_real_time_factor": round(bare, 2),
             "two_vehicles_real_time_factors": pair,
-            "two_vehicles_over_lone": [round(f / lone, 3) for f in pair],
+            "two_vehicles_over_lone": [round(f / bare, 3) for f in pair],
+            "two_subscribed_vehicles_over_lone": [round(f / lone, 3) for f, _ in pair_subscribed],
             "vehicle_zenoh_records_lost": lost}  # fmt: skip
 
 
@@ -186,7 +192,7 @@ def _vehicle_runs(
     from uavm_sitl.transport.ports import free_layout
     from uavm_sitl.transport.zenoh_client import Subscription
 
-    listeners, processes, subscriptions = [], [], []
+    listeners, processes, subscriptions, layouts = [], [], [], []
     try:
         for _ in range(count):
             layout = free_layout()
@@ -201,11 +207,13 @@ def _vehicle_runs(
             err = tempfile.TemporaryFile(mode="w+")  # noqa: SIM115 (closed in the finally: one per vehicle)
             process = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=err, text=True)
             processes.append((process, err))
-            if subscribe:
-                assert process.stdout is not None
-                process.stdout.readline()  # the readiness line: its Zenoh peer listens
-                counter = _RecordCounter()
-                subscriptions.append((Subscription(layout.zenoh_endpoint, layout.system_id, counter), counter))
+            layouts.append(layout)
+        for (process, _), layout in zip(processes, layouts, strict=True) if subscribe else ():
+            # every vehicle started before any subscribes: their first steps are held until the last moment
+            assert process.stdout is not None
+            process.stdout.readline()  # the readiness line: its Zenoh peer listens
+            counter = _RecordCounter()
+            subscriptions.append((Subscription(layout.zenoh_endpoint, layout.system_id, counter), counter))
         results = []
         for index, (process, err) in enumerate(processes):
             code = process.wait(timeout=600)

@@ -269,7 +269,9 @@ def _cmd_bench(args: argparse.Namespace) -> int:
             print(f"firmware-sim --speed max (MAVLink + Zenoh): real-time factor {result['vehicle_real_time_factor']:.1f}"
                   f"  (median of {runs}); Zenoh records lost by its subscriber {result['vehicle_zenoh_records_lost']}")
             pair = ", ".join(f"{f:.2f}" for f in result["two_vehicles_over_lone"])
-            print(f"two vehicles at once: each at {pair} of a lone vehicle's real-time factor")
+            subscribed = ", ".join(f"{f:.2f}" for f in result["two_subscribed_vehicles_over_lone"])
+            print(f"two vehicles at once: each at {pair} of a lone vehicle's real-time factor"
+                  f" (nobody subscribing; with a Zenoh subscriber each: {subscribed})")
         if args.vehicle_view:
             viewed = ", ".join(f"{f:.2f}" for f in result["view_runs"])
             alone = ", ".join(f"{f:.2f}" for f in result["view_alone_runs"])
