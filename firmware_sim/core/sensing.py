@@ -27,7 +27,6 @@ from firmware_sim.core.estimation.ekf import Estimator
 from firmware_sim.core.estimation.status import Estimate, EstimatorStatus
 from firmware_sim.core.sensors.readings import SensorReadings, Truth
 from firmware_sim.core.sensors.suite import SensorSuite
-from uavm_sitl.contracts.rotations import mat3_T_vec, quaternion_rows
 
 Array = NDArray[np.float64]
 
@@ -90,8 +89,9 @@ class SensedChain:
 
     def controller_state(self) -> tuple[Array, Array]:
         """(q, v) as Pinocchio's free-flyer configuration and velocity, from the estimate and the encoders."""
-        e = self.estimate()
-        v_f = mat3_T_vec(quaternion_rows(e.quaternion), e.v_g)  # the body velocity: gR_f^T v_g
-        q = np.fromiter((*e.r_f, *e.quaternion, *self._q_m), float, 7 + len(self._q_m))
-        v = np.fromiter((*v_f, *e.w_f, *self._qdot_m), float, 6 + len(self._qdot_m))
-        return q, v
+        values = None if self.estimator is None else self.estimator.body_values()
+        if values is None:
+            raise ValueError("this chain runs no estimator (ideal sensing)")
+        n = 7 + len(self._q_m)
+        state = np.array((*values[:7], *self._q_m, *values[7:], *self._qdot_m))  # one allocation for both
+        return state[:n], state[n:]

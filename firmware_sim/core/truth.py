@@ -22,11 +22,12 @@ from uavm_sitl.contracts.rotations import Rows3, mat3_T_mat3, mat3_T_vec, mat3_v
 Array = NDArray[np.float64]
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class TruthState:
     """The true pose and twist of the UAV-M at the start of a step (recorded and streamed beside the estimate).
 
-    ``phi_f`` and ``x_e`` are computed when read (the step itself needs neither).
+    ``phi_f`` and ``x_e`` are computed when read (the step itself needs neither). Read-only by
+    convention, not frozen: it is built every step, and a frozen dataclass costs ~2.5 us more to build.
     """
 
     r_f: Vec3  # m, g r_f

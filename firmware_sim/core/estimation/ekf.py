@@ -56,7 +56,7 @@ from firmware_sim.core.estimation.health import SensorMonitor
 from firmware_sim.core.estimation.height_bias import HeightBias
 from firmware_sim.core.estimation.history import StateHistory
 from firmware_sim.core.estimation.status import Estimate, EstimatorStatus
-from firmware_sim.core.estimation.strapdown import Quat, Strapdown
+from firmware_sim.core.estimation.strapdown import DV, STEPS, Quat, Strapdown
 from firmware_sim.core.sensors.readings import (
     BaroSample,
     GpsSample,
@@ -66,6 +66,7 @@ from firmware_sim.core.sensors.readings import (
     SensorReadings,
     Vec3,
 )
+from uavm_sitl.contracts.rotations import quaternion_rows
 
 # Beyond these a sample is garbage, not a measurement (m/s^2, rad/s, m, m/s, m, gauss): twice the full
 # scale of an IMU (BMI088: 24 g, 2000 deg/s), a GPS position farther than the Earth's size, a speed
@@ -195,6 +196,23 @@ class Estimator:
             )
         return self._cached
 
+    def body_values(self) -> tuple[float, ...] | None:
+        """The estimate as the controllers read it, flat: r_f (3), q xyzw (4), v_f = gR_f^T v_g (3), w_f (3); None before the alignment.
+
+        The floats of :meth:`estimate` (v_f turned into {f}), without building the Estimate.
+        """
+        nav = self._nav
+        if nav is None:
+            return None
+        r0, r1, r2, v0, v1, v2, qx, qy, qz, qw, _, _, _, b0, b1, b2 = nav.x[:DV].tolist()
+        (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = quaternion_rows((qx, qy, qz, qw))
+        w = self._w_held
+        return (
+            r0, r1, r2, qx, qy, qz, qw,
+            a00 * v0 + a10 * v1 + a20 * v2, a01 * v0 + a11 * v1 + a21 * v2, a02 * v0 + a12 * v1 + a22 * v2,
+            w[0] - b0, w[1] - b1, w[2] - b2,
+        )  # fmt: skip
+
     @property
     def aligned(self) -> bool:
         """Whether the filter runs (aligned from the samples, or started at a pose)."""
@@ -237,7 +255,7 @@ class Estimator:
             self._f_held = accel
         if good_g:
             self._w_held = gyro
-        if nav is not None and nav.steps >= self._predict_steps:
+        if nav is not None and nav.x.item(STEPS) >= self._predict_steps:  # nav.steps, without the property
             self._predict_covariance()
 
     def _imu_garbage(self, t: float, good_a: bool, good_g: bool) -> None:
