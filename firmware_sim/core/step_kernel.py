@@ -38,7 +38,7 @@ from firmware_sim.core.control.ports import port_powers
 from firmware_sim.core.control.uav import uav_law, uav_reset
 from firmware_sim.core.environment import environment_force
 from firmware_sim.core.jit import kernel
-from firmware_sim.core.kinematics import sense_terms
+from firmware_sim.core.kinematics import SENSED_SIZE, sense_terms
 
 Array = NDArray[np.float64]
 
@@ -58,6 +58,14 @@ SENSED_OUT_SIZE = 79
 # Offsets into the flags of ideal_step and sensed_step (ACTUATED: sensed_step only).
 ARMED, GEAR_CONTACT, OBSERVE_GRAVITY, OWN_MODEL, ACTUATED = range(5)
 FLAGS_SIZE = 5
+
+# sensed_step takes its small arrays packed (numba's dispatch costs ~0.3 us per argument):
+# the per-step inputs (Vehicle's buffers are views of one array) ...
+IN_MODEL_TERMS, IN_SETPOINT, IN_FLAGS, IN_SCALARS = 0, 15, 25, 25 + FLAGS_SIZE
+INPUTS_SIZE = IN_SCALARS + 2
+# ... the parameters, repacked when one is replaced: UAV gains (uav.GAINS_SIZE), compliance gains
+# (13), environment (ENVIRONMENT_SIZE), passive damping (12), the actuators' parameters (the rest)
+C_UAV_GAINS, C_ARM_GAINS, C_ENVIRONMENT, C_DAMPING, C_ACTUATORS = 0, 22, 35, 41, 53
 
 
 @kernel
@@ -124,27 +132,19 @@ def sensed_step(
     jacobian: Array,
     gravity: Array,
     com_world: Array,
-    model_terms: Array,
-    setpoint: Array,
-    flags: Array,
-    scalars: Array,
-    uav_gains: Array,
+    inputs: Array,
+    constants: Array,
     uav_memory: Array,
-    arm_gains: Array,
     port_z: Array,
     port_w: Array,
-    actuator_params: Array,
     actuator_state: Array,
     actuator_line: Array,
     environment_kind: int,
-    environment: Array,
     energies: Array,
-    damping: Array,
     v_true: Array,
     T_e_true: Array,
     v_e_true: Array,
-    sensed: Array,
-    out: Array,
+    result: Array,
 ) -> None:
     """One control step of the sensed chain (SIM_SENSED = 1) into ``sensed`` and ``out`` (:data:`SENSED_OUT_SIZE`).
 
@@ -156,7 +156,16 @@ def sensed_step(
     (the plant's velocity), and the environment acts on the true tool (``T_e_true``: gT_e,
     ``v_e_true``: the velocity of its origin in {g}). ``actuator_*``: the arrays of
     :class:`~firmware_sim.core.actuators.Actuators`, advanced in place; the rest as :func:`ideal_step`.
+    ``inputs`` packs model_terms, setpoint, flags, scalars (``IN_*``), ``constants`` the gains, the
+    environment, the damping and the actuators' parameters (``C_*``); ``result`` is ``sensed``
+    (SENSED_SIZE) followed by ``out``.
     """
+    model_terms, setpoint = inputs[IN_MODEL_TERMS:IN_SETPOINT], inputs[IN_SETPOINT:IN_FLAGS]
+    flags, scalars = inputs[IN_FLAGS:IN_SCALARS], inputs[IN_SCALARS:INPUTS_SIZE]
+    uav_gains, arm_gains = constants[C_UAV_GAINS:C_ARM_GAINS], constants[C_ARM_GAINS:C_ENVIRONMENT]
+    environment, damping = constants[C_ENVIRONMENT:C_DAMPING], constants[C_DAMPING:C_ACTUATORS]
+    actuator_params = constants[C_ACTUATORS:]
+    sensed, out = result[:SENSED_SIZE], result[SENSED_SIZE:]
     sense_terms(q, v, T_e, jacobian, com_world, sensed)
     if flags[OWN_MODEL] != 0.0:
         g_q, com_f = model_terms[0:12], model_terms[12:15]

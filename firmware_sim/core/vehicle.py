@@ -90,7 +90,11 @@ from firmware_sim.core.step_kernel import (
     COMMANDED,
     CONTACT,
     EE_WRENCH,
-    FLAGS_SIZE,
+    IN_FLAGS,
+    IN_MODEL_TERMS,
+    IN_SCALARS,
+    IN_SETPOINT,
+    INPUTS_SIZE,
     OUT_SIZE,
     OWN_MODEL,
     PC,
@@ -264,11 +268,17 @@ class Vehicle:
         # (step_kernel.sensed_step); False runs the same laws one by one from Python (the tests compare the two).
         self.fused = True
         # buffers of the compiled ideal step
-        self._flags = np.zeros(FLAGS_SIZE)  # armed, gear contact, PO_OBS_GRAV, the controllers' own model, actuated
+        # (views of one array: the compiled sensed step takes them packed, step_kernel.IN_*)
+        self._inputs = inputs = np.zeros(INPUTS_SIZE)
+        # armed, gear contact, PO_OBS_GRAV, the controllers' own model, actuated
+        self._flags = inputs[IN_FLAGS:IN_SCALARS]
         self._flags[OWN_MODEL] = 0.0 if self.knowledge is None else 1.0
-        self._scalars = np.array((self.dt, self._mass))
-        self._targets = np.zeros(10)  # r_f^des, yaw, x_e^des
-        self._model_terms_buffer = np.zeros(15)  # the controllers' own g(q), ^f r_CoM/f
+        self._scalars = inputs[IN_SCALARS:INPUTS_SIZE]
+        self._scalars[:] = (self.dt, self._mass)
+        self._targets = inputs[IN_SETPOINT:IN_FLAGS]  # r_f^des, yaw, x_e^des
+        self._model_terms_buffer = inputs[IN_MODEL_TERMS:IN_SETPOINT]  # the controllers' own g(q), ^f r_CoM/f
+        self._constants_of: tuple[object, ...] = ()  # the arrays packed in _constants (step_kernel.C_*)
+        self._constants = np.zeros(0)
         self._environment_of: Environment | None = None
         self._environment_packed: tuple[int, Array] = (0, np.zeros(6))
 
@@ -528,12 +538,20 @@ class Vehicle:
         targets[0:3], targets[3], targets[4:10] = position, setpoint.uav.yaw, setpoint.x_e
         kind, environment = self._environment_arrays()
         act = _NO_ACTUATORS if actuators is None else (actuators.params_array, actuators.state, actuators.line)
-        sensed, out = np.empty(SENSED_SIZE), np.empty(SENSED_OUT_SIZE)
+        sources = self._constants_of
+        uav_gains, arm_gains = self.uav_controller.gains_array(), self.compliance.gains_array()
+        damping = self.dynamics.passive_damping()
+        if (  # a gain set, the environment, the damping or the actuators replaced: repack
+            len(sources) == 0 or uav_gains is not sources[0] or arm_gains is not sources[1] or environment is not sources[2]
+            or damping is not sources[3] or act[0] is not sources[4]
+        ):  # fmt: skip
+            self._constants_of = (uav_gains, arm_gains, environment, damping, act[0])
+            self._constants = np.concatenate(self._constants_of)
+        result = np.empty(SENSED_SIZE + SENSED_OUT_SIZE)
+        sensed, out = result[:SENSED_SIZE], result[SENSED_SIZE:]
         sensed_step(
-            q_hat, v_hat, T_e, jacobian, gravity, com_world, self._model_terms_buffer, targets, flags, self._scalars,
-            self.uav_controller.gains_array(), self.uav_controller.memory, self.compliance.gains_array(),
-            self.port_z.state, self.port_w.state, act[0], act[1], act[2], kind, environment, self._energies,
-            self.dynamics.passive_damping(), v, T_e_true, v_e_true, sensed, out,
+            q_hat, v_hat, T_e, jacobian, gravity, com_world, self._inputs, self._constants, self.uav_controller.memory,
+            self.port_z.state, self.port_w.state, act[1], act[2], kind, self._energies, v, T_e_true, v_e_true, result,
         )  # fmt: skip
         s = Sensed(sensed, jacobian, gravity)
         a = self.dynamics.acceleration_under(q, v, out[TAU : TAU + 12], out[EE_WRENCH : EE_WRENCH + 6],
