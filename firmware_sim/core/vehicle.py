@@ -436,6 +436,60 @@ class Vehicle:
             raise SimulationError(f"non-finite state at t = {self.time:.3f} s; the run diverged")
         return q_next, v_next
 
+    def _set_inputs(self, setpoint: VehicleSetpoint, gear: GearContact) -> Array:
+        """The compiled step's flags (armed, gear contact, PO_OBS_GRAV) and targets for ``setpoint``; the targets."""
+        flags, targets = self._flags, self._targets
+        flags[0] = 1.0 if setpoint.armed else 0.0
+        flags[1] = 1.0 if gear.points_in_contact else 0.0
+        flags[2] = 1.0 if self.observe_gravity else 0.0
+        targets[0:3], targets[3], targets[4:10] = setpoint.uav.position, setpoint.uav.yaw, setpoint.x_e
+        return targets
+
+    def _packed_record(
+        self,
+        s: Sensed,
+        out: Array,
+        setpoint: VehicleSetpoint,
+        gear: GearContact,
+        commanded: tuple[float, Array, Array],
+        applied: tuple[float, Array, Array],
+        truth: TruthState | None,
+        readings: SensorReadings | None,
+        estimator: EstimatorStatus | None,
+        packed: Array | None,
+    ) -> StepRecord:
+        """The record of a compiled step, viewing its output ``out`` (:mod:`step_kernel` offsets).
+
+        ``commanded``: (f_th, tau_uav, tau_m) after the PC; ``applied``: the same as the plant got them.
+        """
+        pc = out[PC : PC + 6].tolist()
+        return StepRecord(
+            self.time,  # t
+            s,  # sensed
+            uav_command_of(out[UAV_COMMAND : UAV_COMMAND + 13]),  # uav
+            *commanded,  # f_th, tau_uav, tau_m
+            out.item(ARM_COMMAND + 18),  # spring_energy
+            pc[0],  # D_z_pc
+            pc[1],  # D_w_pc
+            pc[2],  # E_obs_z
+            pc[3],  # E_obs_w
+            pc[4] > 0.0,  # pc_z_active
+            pc[5] > 0.0,  # pc_w_active
+            out[CONTACT : CONTACT + 3],  # contact_force
+            PortEnergies(*out[PORTS : PORTS + 4].tolist()),  # ports
+            out[ARM_COMMAND + 12 : ARM_COMMAND + 18],  # eta_m
+            gear.wrench,  # ground_wrench
+            gear.points_in_contact > 0,  # gear_contact
+            gear.normal_force,  # gear_force
+            math.inf if self.ground is None else self._clearance(s, truth),  # arm_clearance
+            setpoint.armed,
+            truth,
+            readings,
+            estimator,
+            *applied,  # f_th_applied, tau_uav_applied, tau_m_applied
+            packed,
+        )
+
     def _step_ideal(self, setpoint: VehicleSetpoint) -> StepRecord:
         """:meth:`step` with the paper's ideal sensing and actuation, as one compiled call (:mod:`step_kernel`)."""
         q, v, dt, chain, model = self.q, self.v, self.dt, self.chain, self._model
@@ -452,11 +506,7 @@ class Vehicle:
         if knowledge is not None:
             g_q, com_f = knowledge.terms(q, q[:3], R_f)
             self._model_terms_buffer[:12], self._model_terms_buffer[12:] = g_q, com_f
-        flags[0] = 1.0 if setpoint.armed else 0.0
-        flags[1] = 1.0 if gear.points_in_contact else 0.0
-        flags[2] = 1.0 if self.observe_gravity else 0.0
-        targets = self._targets
-        targets[0:3], targets[3], targets[4:10] = position, setpoint.uav.yaw, setpoint.x_e
+        targets = self._set_inputs(setpoint, gear)
         kind, environment = self._environment_arrays()
         sensed, out = np.empty(SENSED_SIZE), np.empty(OUT_SIZE)
         ideal_step(
@@ -471,39 +521,10 @@ class Vehicle:
         q_next, v_next = self._advance(a)
         if chain is not None:  # what the accelerometer reads over this step (zero-order hold)
             self._specific_force = specific_force(self.dynamics.data.ddq, v, s.R_f.tolist(), self._gravity)
-        pc = out[PC : PC + 6].tolist()
         tau_uav = out[TAU_B + 3 : TAU_B + 6]
         arm_tau_m = out[ARM_COMMAND : ARM_COMMAND + 6]
-        record = StepRecord(
-            self.time,  # t
-            s,  # sensed
-            uav_command_of(out[UAV_COMMAND : UAV_COMMAND + 13]),  # uav
-            pc_f_th := out.item(TAU_B + 2),  # f_th
-            tau_uav,
-            arm_tau_m,  # tau_m
-            out.item(ARM_COMMAND + 18),  # spring_energy
-            pc[0],  # D_z_pc
-            pc[1],  # D_w_pc
-            pc[2],  # E_obs_z
-            pc[3],  # E_obs_w
-            pc[4] > 0.0,  # pc_z_active
-            pc[5] > 0.0,  # pc_w_active
-            out[CONTACT : CONTACT + 3],  # contact_force
-            PortEnergies(*out[PORTS : PORTS + 4].tolist()),  # ports
-            out[ARM_COMMAND + 12 : ARM_COMMAND + 18],  # eta_m
-            gear.wrench,  # ground_wrench
-            gear.points_in_contact > 0,  # gear_contact
-            gear.normal_force,  # gear_force
-            math.inf if ground is None else self._clearance(s, None),  # arm_clearance
-            setpoint.armed,
-            None,  # truth
-            readings,
-            None,  # estimator
-            pc_f_th,  # f_th_applied
-            tau_uav,  # tau_uav_applied
-            arm_tau_m,  # tau_m_applied
-            out,  # packed
-        )
+        ideal = (out.item(TAU_B + 2), tau_uav, arm_tau_m)  # what the plant got is what was commanded
+        record = self._packed_record(s, out, setpoint, gear, ideal, ideal, None, readings, None, out)
         self.q, self.v = q_next, v_next
         self.step_count += 1
         self.time = self.step_count * dt
@@ -530,12 +551,8 @@ class Vehicle:
         if knowledge is not None:
             g_q, com_f = knowledge.terms(q_hat, q_hat[:3], np.array(quaternion_rows(q_hat[3:7].tolist())))
             self._model_terms_buffer[:12], self._model_terms_buffer[12:] = g_q, com_f
-        flags[0] = 1.0 if setpoint.armed else 0.0
-        flags[1] = 1.0 if gear.points_in_contact else 0.0
-        flags[2] = 1.0 if self.observe_gravity else 0.0
+        self._set_inputs(setpoint, gear)
         flags[4] = 0.0 if actuators is None else 1.0
-        targets = self._targets
-        targets[0:3], targets[3], targets[4:10] = position, setpoint.uav.yaw, setpoint.x_e
         kind, environment = self._environment_arrays()
         act = _NO_ACTUATORS if actuators is None else (actuators.params_array, actuators.state, actuators.line)
         sources = self._constants_of
@@ -559,36 +576,9 @@ class Vehicle:
         q_next, v_next = self._advance(a)
         # what the accelerometer reads over this step (zero-order hold)
         self._specific_force = specific_force(self.dynamics.data.ddq, v, truth.R_f, self._gravity)
-        pc = out[PC : PC + 6].tolist()
-        record = StepRecord(
-            self.time,  # t
-            s,  # sensed
-            uav_command_of(out[UAV_COMMAND : UAV_COMMAND + 13]),  # uav
-            out.item(COMMANDED),  # f_th
-            out[COMMANDED + 1 : COMMANDED + 4],  # tau_uav
-            out[ARM_COMMAND : ARM_COMMAND + 6],  # tau_m
-            out.item(ARM_COMMAND + 18),  # spring_energy
-            pc[0],  # D_z_pc
-            pc[1],  # D_w_pc
-            pc[2],  # E_obs_z
-            pc[3],  # E_obs_w
-            pc[4] > 0.0,  # pc_z_active
-            pc[5] > 0.0,  # pc_w_active
-            out[CONTACT : CONTACT + 3],  # contact_force
-            PortEnergies(*out[PORTS : PORTS + 4].tolist()),  # ports
-            out[ARM_COMMAND + 12 : ARM_COMMAND + 18],  # eta_m
-            gear.wrench,  # ground_wrench
-            gear.points_in_contact > 0,  # gear_contact
-            gear.normal_force,  # gear_force
-            math.inf if ground is None else self._clearance(s, truth),  # arm_clearance
-            setpoint.armed,
-            truth,
-            readings,
-            estimator,
-            out.item(TAU_B + 2),  # f_th_applied
-            out[TAU_B + 3 : TAU_B + 6],  # tau_uav_applied
-            out[TAU_B + 6 : TAU_B + 12],  # tau_m_applied
-        )
+        commanded = (out.item(COMMANDED), out[COMMANDED + 1 : COMMANDED + 4], out[ARM_COMMAND : ARM_COMMAND + 6])
+        applied = (out.item(TAU_B + 2), out[TAU_B + 3 : TAU_B + 6], out[TAU_B + 6 : TAU_B + 12])
+        record = self._packed_record(s, out, setpoint, gear, commanded, applied, truth, readings, estimator, None)
         self.q, self.v = q_next, v_next
         self.step_count += 1
         self.time = self.step_count * dt
