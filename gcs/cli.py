@@ -32,6 +32,7 @@ from typing import NoReturn
 from gcs.endpoints import DEFAULT_CONNECT
 from gcs.errors import VehicleFailed
 from uavm_sitl.contracts.errors import UavmError
+from uavm_sitl.contracts.stop_signals import make_stop_signals_deliverable
 from uavm_sitl.transport.zenoh_security import credentials_argument  # --zenoh-auth
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -94,6 +95,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``uavm-gcs``."""
+    make_stop_signals_deliverable()
     args = build_parser().parse_args(argv)
     if not args.timeout > 0:
         print("uavm-gcs: error: --timeout must be > 0", file=sys.stderr)

@@ -86,6 +86,7 @@ from uavm_sitl.contracts.geodesy import Home, parse_home
 from uavm_sitl.contracts.params import ParamSet, parse_assignments
 from uavm_sitl.contracts.protocol.dialect import load_dialect
 from uavm_sitl.contracts.protocol.signing import SignatureCheck, load_key, parse_policy
+from uavm_sitl.contracts.stop_signals import make_stop_signals_deliverable
 from uavm_sitl.transport.ports import zenoh_endpoint
 
 GCS_LOCAL_BASE = 18570
@@ -674,6 +675,7 @@ class _StopSignal:
     def __init__(self) -> None:
         self.received = False
         self.node: Node | None = None
+        make_stop_signals_deliverable()  # a mask inherited from the parent would hold the handlers' signals back
         signal.signal(signal.SIGINT, self._request_stop)
         signal.signal(signal.SIGTERM, self._request_stop)
 

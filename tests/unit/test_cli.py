@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import json
+import signal
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -78,6 +80,28 @@ def test_bench_reports_step_floor_ratio_and_rtf() -> None:
     result = json.loads(out.stdout)
     assert {"step_us", "floor_us", "ratio", "real_time_factor"} <= result.keys()
     assert result["step_us"] > result["floor_us"] > 0
+
+
+def _ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # as a non-interactive shell starts `cmd &`
+
+
+def _block_sigint() -> None:
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})  # as a Ray worker's threads
+
+
+@pytest.mark.parametrize("inherited", [_ignore_sigint, _block_sigint], ids=["ignored", "blocked"])
+def test_sigint_stops_a_command_whatever_its_parent_left(tmp_path: Path, inherited: Callable[[], None]) -> None:
+    """A SIGINT ignored or blocked by the parent still stops the command: it undoes both first."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "uavm_sitl.orchestration.cli", "scenario", "springs", "--out", str(tmp_path / "i"), "--no-progress"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=inherited,  # noqa: PLW1509
+    )  # fmt: skip
+    assert proc.stderr is not None
+    assert "running springs" in proc.stderr.readline()
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stderr
 
 
 @pytest.mark.parametrize("signum", ["SIGINT", "SIGTERM"])

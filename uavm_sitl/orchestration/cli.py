@@ -29,6 +29,7 @@ from typing import Any
 
 from uavm_sitl.contracts.errors import UavmError
 from uavm_sitl.contracts.params import PARAMETERS, ParamSet, parse_assignments
+from uavm_sitl.contracts.stop_signals import make_stop_signals_deliverable
 from uavm_sitl.orchestration import fleet
 from uavm_sitl.orchestration.folders import make_output_folder
 from uavm_sitl.orchestration.scenarios import SCENARIOS, get_scenario
@@ -107,6 +108,7 @@ def _terminate(signum: int, frame: FrameType | None) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    make_stop_signals_deliverable()
     args = _build_parser().parse_args(argv)
     signal.signal(signal.SIGTERM, _terminate)
     try:
